@@ -1,0 +1,11 @@
+# The `charsim` executable: a thin front end over the libraries.
+add_library(charsim_app STATIC common.cc model_commands.cc $<$<BOOL:${CHARSIM_BUILD_SIM}>:sim_commands.cc>)
+target_include_directories(charsim_app PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(charsim_app PUBLIC charsim::model CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
+if(CHARSIM_BUILD_SIM)
+  target_link_libraries(charsim_app PUBLIC charsim::control)
+endif()
+add_executable(charsim main.cc)
+target_link_libraries(charsim PRIVATE charsim_app)
+set_target_properties(charsim PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+install(TARGETS charsim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

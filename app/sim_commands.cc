@@ -1,0 +1,129 @@
+// charsim compile | track
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+#include "app/commands.h"
+#include "app/common.h"
+#include "control/tracker.h"
+#include "model/bvh.h"
+#include "model/config.h"
+#include "model/error.h"
+#include "model/file_util.h"
+#include "sim/compile.h"
+
+namespace charsim::app {
+namespace {
+
+constexpr const char* kDefaultMotion = "configs/motions/walk.yaml";
+
+struct CompileOptions {
+  std::string input, output;
+  bool summary = false;
+  ConfigArgs config;
+};
+
+int RunCompile(const CompileOptions& o) {
+  const YAML::Node config = BuildConfig(o.config);
+  const control::TrackConfig tc = control::ReadTrackConfig(config);
+  const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
+  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, clip.units, tc.character, tc.physics, &clip.motion);
+  if (!o.output.empty()) {
+    if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
+    WriteFileAtomically(o.output, [&](std::ostream& out) { out << compiled.mjcf(); });
+  }
+  if (o.summary || o.output.empty()) std::cout << sim::Summary(compiled);
+  return 0;
+}
+
+struct TrackOptions {
+  std::string input;
+  std::string output = "out.bvh";
+  std::string report = "report.json";
+  std::string frames_csv;
+  int threads = 0;
+  bool quiet = false;
+  bool stop_on_fall = false;
+  ConfigArgs config;
+};
+
+int RunTrack(const TrackOptions& o) {
+  const std::string input = o.input.empty() ? kDefaultMotion : o.input;
+  YAML::Node config = BuildConfig(o.config);
+  if (o.stop_on_fall) config["output"]["stop_on_fall"] = true;
+  const control::TrackConfig tc = control::ReadTrackConfig(config);
+  const model::Clip clip = LoadClip(input, tc.character.unit, tc.character.up);
+  for (const std::string& out : {o.output, o.report, o.frames_csv}) {
+    if (!out.empty() && SameFile(input, out)) throw InputError(out, 0, "refusing to overwrite the input file");
+  }
+  const bool show_progress = !o.quiet && isatty(fileno(stderr));
+  const auto start = std::chrono::steady_clock::now();
+  control::Progress progress = [&](double t, double total) {
+    if (!show_progress) return;
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (wall < 1.0 && t < total) return;
+    std::cerr << fmt::format("\rtracking {:6.2f}/{:.2f} s  ({:.2f}x real time)", t, total, wall > 0 ? t / wall : 0.0) << (t >= total ? "\n" : "") << std::flush;
+  };
+  control::TrackResult result = control::Track(clip, config, progress);
+  model::BvhWriteOptions wo;
+  if (!clip.raw_channels.empty()) {
+    wo.hint_channels = &clip.raw_channels;
+    wo.hint_frame_time = clip.motion.frame_time;
+  }
+  const bool diverged = result.report["status"] == "diverged";
+  if (!diverged) model::WriteBvhFile(o.output, clip.skeleton, clip.layout, result.motion, wo);
+  result.report["output"] = diverged ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(o.output);
+  WriteFileAtomically(o.report, [&](std::ostream& out) { out << result.report.dump(2) << "\n"; });
+  if (!o.frames_csv.empty()) {
+    WriteFileAtomically(o.frames_csv, [&](std::ostream& out) {
+      out << "frame,time_s,mpjpe_m,mpjpe_local_m,root_error_m,contacts,fallen\n";
+      for (size_t f = 0; f < result.frame_metrics.size(); ++f) {
+        const auto& v = result.frame_metrics[f];
+        out << fmt::format("{},{:.6f},{:.6f},{:.6f},{:.6f},{},{}\n", f, v[0], v[1], v[2], v[3], static_cast<int>(v[4]), static_cast<int>(v[5]));
+      }
+    });
+  }
+  const auto& r = result.report;
+  if (!o.quiet) {
+    std::cout << fmt::format(
+        "charsim track: {} ({:.2f} s, {} frames) with {} at {} kg. {}{} mpjpe {:.3f} m (local {:.3f} m), root error {:.3f} m, "
+        "max torque ratio {:.2f}, assist impulse {:.1f} N·s, foot skate {:.3f} m/s. {} steps in {:.2f} s wall ({:.2f}x real time). "
+        "Wrote {} and {}.\n",
+        input, r["duration_s"].get<double>(), r["frames"].get<int>(), r["tracker"].get<std::string>(), tc.character.mass,
+        diverged ? "The simulation DIVERGED; no BVH was written." : r["success"].get<bool>() ? "Tracked the whole clip without a fall;" : "",
+        r["fell"].get<bool>() ? fmt::format("Fell at {:.2f} s;", r["fall_time_s"].get<double>()) : "", r["mpjpe_m"].get<double>(),
+        r["mpjpe_local_m"].get<double>(), r["root_pos_error_m"].get<double>(), r["max_torque_ratio"].get<double>(),
+        r["assist_impulse_Ns"].get<double>(), r["foot_skate_m"].get<double>(), r["sim_steps"].get<long>(), r["wall_s"].get<double>(),
+        r["realtime_factor"].get<double>(), diverged ? "no BVH" : o.output, o.report);
+  }
+  return diverged ? 1 : 0;
+}
+
+}  // namespace
+
+void AddSimCommands(CLI::App& app, int* exit_code) {
+  auto comp = std::make_shared<CompileOptions>();
+  CLI::App* c = app.add_subcommand("compile", "Compile a motion file's skeleton into a MuJoCo MJCF model");
+  c->add_option("IN", comp->input, "BVH or keyframe YAML")->required();
+  c->add_option("-o,--output", comp->output, "MJCF file to write");
+  c->add_flag("--summary", comp->summary, "Print segments, roles, masses, DoF, limits and strength");
+  AddConfigOptions(c, &comp->config);
+  c->callback([comp, exit_code] { *exit_code = Guard([&] { return RunCompile(*comp); }); });
+
+  auto tr = std::make_shared<TrackOptions>();
+  c = app.add_subcommand("track", "Track a motion with PD control in MuJoCo; write the simulated BVH and a report");
+  c->add_option("IN", tr->input, std::string("BVH or keyframe YAML (default: the embedded ") + kDefaultMotion + ")");
+  c->add_option("-o,--output", tr->output, "Simulated BVH to write")->capture_default_str();
+  c->add_option("--report", tr->report, "report.json to write")->capture_default_str();
+  c->add_option("--frames-csv", tr->frames_csv, "Per-frame metrics CSV to write");
+  c->add_option("--threads", tr->threads, "Worker threads (PD tracking is single-threaded; results never depend on it)");
+  c->add_flag("--quiet", tr->quiet, "No summary and no progress");
+  c->add_flag("--stop-on-fall", tr->stop_on_fall, "End the run at the first fall");
+  AddConfigOptions(c, &tr->config);
+  c->callback([tr, exit_code] { *exit_code = Guard([&] { return RunTrack(*tr); }); });
+}
+
+}  // namespace charsim::app

@@ -1,0 +1,90 @@
+# charsim defaults: every key a config may set, with its default. A --config file, a --character
+# file (merged under `character`) and --set key.path=value overrides are checked against this file:
+# an unknown key is an error, and a value must have the type of its default. Maps with an "<any>"
+# entry take any key, each checked against that template. SI units: m, kg, s, N, N·m, rad unless a
+# key says deg.
+seed: 0                     # seed of every random stream (the sampling tracker)
+
+sim:
+  timestep: 0.0016666666666666668   # s, physics step (1/600 s)
+  integrator: euler          # euler | implicit
+  iterations: 30             # constraint solver iterations
+  gravity: -9.81             # m/s², along the world's up axis
+  ground: true               # add a ground plane at height 0
+
+control:
+  tracker: spd               # pd | spd (stable PD, Tan et al. 2011)
+  rate: 600                  # Hz, controller rate; a whole divisor of the physics rate
+  kp_scale: 1.0              # scales every kp
+  kd_scale: 1.0              # scales every kd
+  gains:                     # per role, at 45 kg (DeepMimic); scaled by character.mass / 45
+    pelvis:    {kp: 1000, kd: 100}
+    spine:     {kp: 1000, kd: 100}
+    chest:     {kp: 1000, kd: 100}
+    neck:      {kp: 100, kd: 10}
+    head:      {kp: 100, kd: 10}
+    clavicle:  {kp: 400, kd: 40}
+    upper_arm: {kp: 400, kd: 40}
+    forearm:   {kp: 300, kd: 30}
+    hand:      {kp: 100, kd: 10}
+    finger:    {kp: 20, kd: 2}
+    thigh:     {kp: 500, kd: 50}
+    shin:      {kp: 500, kd: 50}
+    foot:      {kp: 400, kd: 40}
+    toe:       {kp: 100, kd: 10}
+    other:     {kp: 300, kd: 30}
+  assist:                    # an external PD wrench on the root towards the reference root
+    enabled: false
+    max_force: 1500          # N
+    max_torque: 500          # N·m
+    kp_position: 5000        # N/m
+    kd_position: 500         # N·s/m
+    kp_rotation: 1500        # N·m/rad
+    kd_rotation: 150         # N·m·s/rad
+
+fall:                        # see DESIGN.md: the metric `success`
+  contact_height: 0.10       # m: a segment touching the ground while its reference is this high
+  root_drift: 0.5            # m: root farther than this from the reference root
+
+output:
+  fps: 0                     # Hz of the written BVH; 0: the input's frame rate
+  stop_on_fall: false        # end the run at the first fall
+
+character:
+  mass: 70                   # kg, total body mass
+  height_scale: 1.0          # scales the skeleton (and so the body) uniformly
+  strength_scale: 1.0        # scales every joint's strength
+  density: 1000              # kg/m³, for segments whose role has no mass fraction
+  friction: 1.0              # ground and body sliding friction
+  unit: ""                   # file length unit (m, cm, mm, inch, cmu); "": detect
+  up: ""                     # file up axis (x, y, z); "": detect
+  roles:
+    # mass_fraction: de Leva (1996) male segment mass fractions (trunk split into pelvis 11.17 %,
+    #   spine 16.33 %, chest 15.96 %; head 6.94 % split into neck 1 % and head 5.94 %), shared by
+    #   all segments of a role on a side. 0: volume x density.
+    # dof: hinge3 (a hinge per Euler axis), ball (cone limit), hinge (one axis), fixed.
+    # limits: deg, [lower, upper] applied to every axis; symmetric and generous, because axis
+    #   conventions differ between files. A skeleton YAML's own limits take precedence.
+    # strength: N·m per axis at 45 kg (DeepMimic), scaled by mass / 45 and strength_scale.
+    # radius: m, capsule/sphere radius at 1.75 m standing height, scaled by the actual height.
+    # damping: N·m·s/rad; armature: kg·m².
+    pelvis:    {mass_fraction: 0.1117, dof: hinge3, limits: [-180, 180], strength: 200, radius: 0.09,  damping: 2.0, armature: 0.02}
+    spine:     {mass_fraction: 0.1633, dof: hinge3, limits: [-60, 60],   strength: 200, radius: 0.08,  damping: 2.0, armature: 0.02}
+    chest:     {mass_fraction: 0.1596, dof: hinge3, limits: [-60, 60],   strength: 200, radius: 0.09,  damping: 2.0, armature: 0.02}
+    neck:      {mass_fraction: 0.0100, dof: hinge3, limits: [-80, 80],   strength: 50,  radius: 0.045, damping: 0.5, armature: 0.005}
+    head:      {mass_fraction: 0.0594, dof: hinge3, limits: [-80, 80],   strength: 50,  radius: 0.095, damping: 0.5, armature: 0.005}
+    clavicle:  {mass_fraction: 0.0060, dof: hinge3, limits: [-60, 60],   strength: 100, radius: 0.04,  damping: 1.0, armature: 0.01}
+    upper_arm: {mass_fraction: 0.0271, dof: hinge3, limits: [-180, 180], strength: 100, radius: 0.04,  damping: 1.0, armature: 0.01}
+    forearm:   {mass_fraction: 0.0162, dof: hinge3, limits: [-170, 170], strength: 60,  radius: 0.033, damping: 0.5, armature: 0.005}
+    hand:      {mass_fraction: 0.0061, dof: hinge3, limits: [-90, 90],   strength: 30,  radius: 0.04,  damping: 0.2, armature: 0.002}
+    finger:    {mass_fraction: 0.0,    dof: fixed,  limits: [-90, 90],   strength: 5,   radius: 0.01,  damping: 0.05, armature: 0.0005}
+    thigh:     {mass_fraction: 0.1416, dof: hinge3, limits: [-150, 150], strength: 200, radius: 0.065, damping: 2.0, armature: 0.02}
+    shin:      {mass_fraction: 0.0433, dof: hinge3, limits: [-170, 170], strength: 150, radius: 0.05,  damping: 1.5, armature: 0.015}
+    foot:      {mass_fraction: 0.0110, dof: hinge3, limits: [-90, 90],   strength: 90,  radius: 0.04,  damping: 1.0, armature: 0.01}
+    toe:       {mass_fraction: 0.0027, dof: fixed,  limits: [-60, 60],   strength: 30,  radius: 0.03,  damping: 0.5, armature: 0.005}
+    other:     {mass_fraction: 0.0,    dof: hinge3, limits: [-180, 180], strength: 50,  radius: 0.03,  damping: 1.0, armature: 0.01}
+  joints:
+    # Per-joint overrides by exact name or glob ("*Hand*", "Left?oot"); a key sets only what it
+    # names. role: force the role; limits: deg, one [lower, upper] per DoF (or one for all);
+    # strength: N·m, one per DoF (or one for all), not scaled by mass.
+    "<any>": {role: other, dof: hinge3, limits: [[-180, 180]], strength: [100], damping: 1.0, armature: 0.01, radius: 0.03}

@@ -1,0 +1,401 @@
+#include "control/tracker.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Cholesky>
+#include <chrono>
+#include <cmath>
+
+#include "model/version.h"
+#include "model/config.h"
+#include "model/error.h"
+#include "model/kinematics.h"
+#include "model/yaml_util.h"
+
+namespace charsim::control {
+namespace {
+
+using Eigen::Quaterniond;
+using Eigen::Vector3d;
+
+Vector3d ClampNorm(const Vector3d& v, double max) {
+  const double n = v.norm();
+  return n > max ? Vector3d(v * (max / n)) : v;
+}
+
+// Lowest world z of geom g in `d` (spheres, capsules, boxes).
+double GeomLowest(const mjModel* m, const mjData* d, int g) {
+  const double* xm = d->geom_xmat + 9 * g;
+  const double* sz = m->geom_size + 3 * g;
+  const double z = d->geom_xpos[3 * g + 2];
+  switch (m->geom_type[g]) {
+    case mjGEOM_SPHERE: return z - sz[0];
+    case mjGEOM_CAPSULE: return z - std::abs(xm[8]) * sz[1] - sz[0];
+    case mjGEOM_BOX: return z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2];
+    default: return z;
+  }
+}
+
+}  // namespace
+
+nlohmann::ordered_json YamlToJson(const YAML::Node& node) {
+  if (node.IsMap()) {
+    nlohmann::ordered_json j = nlohmann::ordered_json::object();
+    for (const auto& kv : node) j[kv.first.Scalar()] = YamlToJson(kv.second);
+    return j;
+  }
+  if (node.IsSequence()) {
+    nlohmann::ordered_json j = nlohmann::ordered_json::array();
+    for (const auto& v : node) j.push_back(YamlToJson(v));
+    return j;
+  }
+  if (node.IsScalar()) {
+    const std::string& s = node.Scalar();
+    if (s == "true") return true;
+    if (s == "false") return false;
+    try {
+      size_t used = 0;
+      const double v = std::stod(s, &used);
+      if (used == s.size()) return v;
+    } catch (...) {
+    }
+    return s;
+  }
+  return nullptr;
+}
+
+TrackConfig ReadTrackConfig(const YAML::Node& config) {
+  const std::string f = "config";
+  TrackConfig c;
+  c.physics = sim::ReadPhysicsOptions(config["sim"], f);
+  c.character = sim::ReadCharacterConfig(config["character"], f);
+  const YAML::Node ctl = config["control"];
+  const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
+  if (tracker == "pd") c.tracker = TrackerKind::kPd;
+  else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;
+  else throw InputError(f, LineOf(ctl["tracker"]), "expected control.tracker pd or spd, got '" + tracker + "'");
+  c.rate = ReadDouble(ctl["rate"], f, "control.rate");
+  if (!(c.rate > 0) || c.rate > 1.0 / c.physics.timestep + 1e-6) {
+    throw InputError(f, LineOf(ctl["rate"]), fmt::format("expected control.rate in (0, {:.6g}] Hz (the physics rate), got {}", 1.0 / c.physics.timestep, c.rate));
+  }
+  c.kp_scale = ReadDouble(ctl["kp_scale"], f, "control.kp_scale");
+  c.kd_scale = ReadDouble(ctl["kd_scale"], f, "control.kd_scale");
+  if (c.kp_scale < 0 || c.kd_scale < 0) throw InputError(f, 0, "expected non-negative control.kp_scale and control.kd_scale");
+  for (const auto& kv : ctl["gains"]) {
+    const auto role = sim::ParseRole(kv.first.Scalar());
+    if (!role) throw InputError(f, LineOf(kv.first), "unknown role '" + kv.first.Scalar() + "' in control.gains");
+    Gains& g = c.gains[static_cast<int>(*role)];
+    g.kp = ReadDouble(kv.second["kp"], f, "kp");
+    g.kd = ReadDouble(kv.second["kd"], f, "kd");
+    if (g.kp < 0 || g.kd < 0) throw InputError(f, LineOf(kv.second), "expected non-negative gains");
+  }
+  const YAML::Node a = ctl["assist"];
+  c.assist.enabled = ReadBool(a["enabled"], f, "control.assist.enabled");
+  c.assist.max_force = ReadDouble(a["max_force"], f, "control.assist.max_force");
+  c.assist.max_torque = ReadDouble(a["max_torque"], f, "control.assist.max_torque");
+  c.assist.kp_position = ReadDouble(a["kp_position"], f, "control.assist.kp_position");
+  c.assist.kd_position = ReadDouble(a["kd_position"], f, "control.assist.kd_position");
+  c.assist.kp_rotation = ReadDouble(a["kp_rotation"], f, "control.assist.kp_rotation");
+  c.assist.kd_rotation = ReadDouble(a["kd_rotation"], f, "control.assist.kd_rotation");
+  c.fall_contact_height = ReadDouble(config["fall"]["contact_height"], f, "fall.contact_height");
+  c.fall_root_drift = ReadDouble(config["fall"]["root_drift"], f, "fall.root_drift");
+  c.output_fps = ReadDouble(config["output"]["fps"], f, "output.fps");
+  if (c.output_fps < 0) throw InputError(f, 0, "expected output.fps >= 0");
+  c.stop_on_fall = ReadBool(config["output"]["stop_on_fall"], f, "output.stop_on_fall");
+  const double seed = ReadDouble(config["seed"], f, "seed");
+  if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
+  c.seed = static_cast<uint64_t>(seed);
+  return c;
+}
+
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  const TrackConfig tc = ReadTrackConfig(config);
+  if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
+
+  model::Units units = clip.units;
+  if (!tc.character.unit.empty()) {
+    const auto mpu = model::MetresPerUnit(tc.character.unit);
+    if (!mpu) throw InputError("config", 0, "unknown character.unit '" + tc.character.unit + "': expected m, cm, mm, inch or cmu");
+    units.metres_per_unit = *mpu;
+    units.name = tc.character.unit;
+  }
+  if (!tc.character.up.empty()) {
+    if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
+    units.up_axis = tc.character.up[0] - 'x';
+  }
+  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, units, tc.character, tc.physics, &clip.motion);
+  const mjModel* m = compiled.model();
+  sim::MjDataPtr data(mj_makeData(m));
+  sim::MjDataPtr ref_data(mj_makeData(m));
+  mjData* d = data.get();
+  const int nq = m->nq, nv = m->nv, nu = m->nu;
+  const double dt = m->opt.timestep;
+  const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * dt))));
+  const double control_dt = control_every * dt;
+  const double duration = clip.duration();
+  const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
+  const double fd_h = std::min(clip.motion.frame_time, 1.0 / 120.0);  // reference velocity step
+
+  // Per-actuator gains and maps (allocated once).
+  const double mass_scale = tc.character.mass / 45.0;
+  Eigen::VectorXd kp = Eigen::VectorXd::Zero(nv), kd = Eigen::VectorXd::Zero(nv), strength = Eigen::VectorXd::Zero(nv);
+  std::vector<int> act_dof(nu, -1);
+  std::vector<int> dof_qpos(nv, -1);
+  std::vector<bool> dof_ball(nv, false);
+  for (size_t j = 0; j < compiled.joints().size(); ++j) {
+    const sim::JointDofs& jd = compiled.joints()[j];
+    const Gains& g = tc.gains[static_cast<int>(compiled.segments()[j + 1].role)];
+    for (int k = 0; k < jd.count; ++k) {
+      const int dof = jd.dof_adr + k;
+      kp[dof] = g.kp * mass_scale * tc.kp_scale;
+      kd[dof] = g.kd * mass_scale * tc.kd_scale;
+      strength[dof] = jd.strength[k];
+      act_dof[jd.actuator_adr + k] = dof;
+      dof_qpos[dof] = jd.type == sim::DofType::kBall ? jd.qpos_adr : jd.qpos_adr + k;
+      dof_ball[dof] = jd.type == sim::DofType::kBall;
+    }
+  }
+  const int root_body = compiled.segments()[compiled.sim_root()].body;
+
+  // Reference sampling into qpos targets (continuous hinge3 branches via the previous target).
+  model::Posture ref_posture, ref_next;
+  std::vector<double> q_ref(nq), q_ref_next(nq), v_ref(nv);
+  auto sample_reference = [&](double t, bool first) {
+    clip.Sample(t, &ref_posture);
+    compiled.PostureToQpos(ref_posture, first ? nullptr : q_ref.data(), q_ref.data());
+    clip.Sample(t + fd_h, &ref_next);
+    compiled.PostureToQpos(ref_next, q_ref.data(), q_ref_next.data());
+    mj_differentiatePos(m, v_ref.data(), fd_h, q_ref.data(), q_ref_next.data());
+  };
+
+  // Initial state: first frame, velocities by finite differences.
+  sample_reference(0.0, true);
+  std::copy(q_ref.begin(), q_ref.end(), d->qpos);
+  std::copy(v_ref.begin(), v_ref.end(), d->qvel);
+  mj_forward(m, d);
+
+  // Recording.
+  const double out_dt = tc.output_fps > 0 ? 1.0 / tc.output_fps : clip.motion.frame_time;
+  const long n_out = static_cast<long>(std::floor(duration / out_dt + 1e-9)) + 1;
+  TrackResult result;
+  result.motion.frame_time = out_dt;
+  result.motion.frames.reserve(n_out);
+  model::SkeletonPose sim_pose, ref_pose;
+  model::Posture sim_posture, ref_at_record;
+  std::vector<int> measured;  // segments compared by mpjpe: the simulated ones
+  for (int s = 0; s < compiled.skeleton().num_segments(); ++s) {
+    if (compiled.segments()[s].body >= 0) measured.push_back(s);
+  }
+  double mpjpe_sum = 0, mpjpe_local_sum = 0, root_err_sum = 0;
+  long frames_measured = 0;
+
+  // Work arrays for stable PD.
+  Eigen::MatrixXd M(nv, nv), A(nv, nv);
+  Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(nv);
+
+  // Metrics.
+  bool fell = false;
+  double fall_time = -1;
+  double assist_impulse = 0, max_ratio = 0, max_penetration = 0;
+  long saturated = 0, actuator_samples = 0;
+  std::vector<bool> is_foot(m->nbody, false);
+  for (const auto& s : compiled.segments()) {
+    if (s.body >= 0 && (s.role == sim::Role::kFoot || s.role == sim::Role::kToe)) is_foot[s.body] = true;
+  }
+  std::vector<Vector3d> prev_body_pos(m->nbody);
+  for (int bdy = 0; bdy < m->nbody; ++bdy) prev_body_pos[bdy] = Vector3d(d->xpos + 3 * bdy);
+  double skate_travel = 0, contact_time = 0;
+  int ground_geom = mj_name2id(m, mjOBJ_GEOM, "ground");
+  std::string status = "ok";
+  double diverged_time = -1;
+  Vector3d force_w = Vector3d::Zero(), torque_w = Vector3d::Zero();
+  long steps_done = 0;
+  long next_record = 0;
+
+  auto record = [&](double t) {
+    clip.Sample(t, &ref_at_record);
+    compiled.QposToPosture(d->qpos, ref_at_record, &sim_posture);
+    model::ForwardKinematics(compiled.skeleton(), sim_posture, &sim_pose);
+    model::ForwardKinematics(compiled.skeleton(), ref_at_record, &ref_pose);
+    const int r = compiled.sim_root();
+    const Vector3d sim_root = compiled.ToWorld(sim_pose.segment_positions[r]);
+    const Vector3d ref_root = compiled.ToWorld(ref_pose.segment_positions[r]);
+    double e = 0, el = 0;
+    for (int s : measured) {
+      const Vector3d ps = compiled.ToWorld(sim_pose.segment_positions[s]);
+      const Vector3d pr = compiled.ToWorld(ref_pose.segment_positions[s]);
+      e += (ps - pr).norm();
+      el += ((ps - sim_root) - (pr - ref_root)).norm();
+    }
+    e /= measured.size();
+    el /= measured.size();
+    const double re = (sim_root - ref_root).norm();
+    mpjpe_sum += e;
+    mpjpe_local_sum += el;
+    root_err_sum += re;
+    ++frames_measured;
+    result.frame_metrics.push_back({t, e, el, re, static_cast<double>(d->ncon), fell ? 1.0 : 0.0});
+    result.motion.frames.push_back(sim_posture);
+  };
+
+  for (long i = 0; i < n_steps; ++i) {
+    const double t = i * dt;
+    while (next_record < n_out && next_record * out_dt <= t + 0.5 * dt) {
+      record(next_record * out_dt);
+      ++next_record;
+    }
+    mj_step1(m, d);
+    if (i % control_every == 0) {
+      sample_reference(t, false);
+      // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
+      for (int dof = 0; dof < nv; ++dof) {
+        perr[dof] = 0;
+        if (dof_qpos[dof] < 0) continue;
+        if (!dof_ball[dof]) {
+          perr[dof] = d->qpos[dof_qpos[dof]] - q_ref[dof_qpos[dof]];
+        }
+      }
+      for (int dof = 0; dof < nv; ++dof) {
+        if (!dof_ball[dof] || dof_qpos[dof] < 0 || (dof > 0 && dof_ball[dof - 1] && dof_qpos[dof - 1] == dof_qpos[dof])) continue;
+        const int a = dof_qpos[dof];
+        const Quaterniond q(d->qpos[a], d->qpos[a + 1], d->qpos[a + 2], d->qpos[a + 3]);
+        const Quaterniond qr(q_ref[a], q_ref[a + 1], q_ref[a + 2], q_ref[a + 3]);
+        const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame
+        for (int k = 0; k < 3; ++k) perr[dof + k] = e[k];
+      }
+      if (tc.tracker == TrackerKind::kPd) {
+        for (int dof = 0; dof < nv; ++dof) tau[dof] = -kp[dof] * perr[dof] - kd[dof] * (d->qvel[dof] - v_ref[dof]);
+      } else {
+        // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
+        // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry no gains.
+        mj_fullM(m, M.data(), d->qM);  // row-major nv x nv; M is symmetric, so the layout does not matter
+        A = M;
+        for (int dof = 0; dof < nv; ++dof) {
+          A(dof, dof) += dt * kd[dof];
+          const double pe = perr[dof] + dt * d->qvel[dof];
+          b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof];
+        }
+        ldlt.compute(A);
+        qdd = ldlt.solve(b);
+        for (int dof = 0; dof < nv; ++dof) {
+          tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]);
+        }
+      }
+      for (int a = 0; a < nu; ++a) {
+        const int dof = act_dof[a];
+        const double s = strength[dof];
+        const double want = tau[dof];
+        const double applied = std::clamp(want, -s, s);
+        if (std::abs(want) > s) ++saturated;
+        ++actuator_samples;
+        max_ratio = std::max(max_ratio, std::abs(applied) / s);
+        d->ctrl[a] = applied;
+      }
+      // Root assistance: capped PD wrench towards the reference root, applied at the root body.
+      if (tc.assist.enabled && root_body >= 0) {
+        const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
+        const Vector3d v(d->qvel[0], d->qvel[1], d->qvel[2]), vr(v_ref[0], v_ref[1], v_ref[2]);
+        const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
+        const Vector3d w = q * Vector3d(d->qvel[3], d->qvel[4], d->qvel[5]);
+        const Vector3d wr = qr * Vector3d(v_ref[3], v_ref[4], v_ref[5]);
+        force_w = ClampNorm(tc.assist.kp_position * (pr - p) + tc.assist.kd_position * (vr - v), tc.assist.max_force);
+        torque_w = ClampNorm(tc.assist.kp_rotation * model::QuaternionToRotationVector(qr * q.conjugate()) + tc.assist.kd_rotation * (wr - w),
+                             tc.assist.max_torque);
+        for (int k = 0; k < 3; ++k) {
+          d->xfrc_applied[6 * root_body + k] = force_w[k];
+          d->xfrc_applied[6 * root_body + 3 + k] = torque_w[k];
+        }
+      }
+      // Reference geometry for the fall test.
+      std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
+      mj_kinematics(m, ref_data.get());
+      const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
+      if (!fell && (p - pr).norm() > tc.fall_root_drift) {
+        fell = true;
+        fall_time = t;
+      }
+    }
+    mj_step2(m, d);
+    ++steps_done;
+    if (tc.assist.enabled) assist_impulse += force_w.norm() * dt;
+
+    // Divergence: non-finite state or absurd velocity.
+    bool bad = false;
+    for (int k = 0; k < nv && !bad; ++k) bad = !std::isfinite(d->qvel[k]) || std::abs(d->qvel[k]) > 1e4;
+    for (int k = 0; k < nq && !bad; ++k) bad = !std::isfinite(d->qpos[k]);
+    if (bad) {
+      status = "diverged";
+      diverged_time = d->time;
+      break;
+    }
+    // Contacts with the ground: falls, penetration, foot skate.
+    for (int ci = 0; ci < d->ncon; ++ci) {
+      const mjContact& con = d->contact[ci];
+      int other = -1;
+      if (con.geom1 == ground_geom) other = con.geom2;
+      else if (con.geom2 == ground_geom) other = con.geom1;
+      if (other < 0) continue;
+      max_penetration = std::max(max_penetration, -con.dist);
+      const int body = m->geom_bodyid[other];
+      if (!fell && GeomLowest(m, ref_data.get(), other) > tc.fall_contact_height) {
+        fell = true;
+        fall_time = d->time;
+      }
+      if (is_foot[body]) {
+        const Vector3d pos(d->xpos + 3 * body);
+        skate_travel += (pos - prev_body_pos[body]).head<2>().norm();
+        contact_time += dt;
+      }
+    }
+    for (int bdy = 0; bdy < m->nbody; ++bdy) prev_body_pos[bdy] = Vector3d(d->xpos + 3 * bdy);
+    if (fell && tc.stop_on_fall) break;
+    if (progress && i % 600 == 0) progress(d->time, duration);
+  }
+  if (status == "ok") {
+    const double t_end = steps_done * dt;
+    while (next_record < n_out && next_record * out_dt <= t_end + 0.5 * dt) {
+      record(next_record * out_dt);
+      ++next_record;
+    }
+  }
+  if (progress) progress(duration, duration);
+
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const double simulated = steps_done * dt;
+  nlohmann::ordered_json& r = result.report;
+  r["input"] = clip.source;
+  r["status"] = status;
+  r["diverged_time_s"] = diverged_time >= 0 ? nlohmann::ordered_json(diverged_time) : nlohmann::ordered_json(nullptr);
+  r["frames"] = result.motion.num_frames();
+  r["duration_s"] = duration;
+  r["simulated_s"] = simulated;
+  r["success"] = !fell && status == "ok" && next_record == n_out;
+  r["fell"] = fell;
+  r["fall_time_s"] = fell ? nlohmann::ordered_json(fall_time) : nlohmann::ordered_json(nullptr);
+  r["mpjpe_m"] = frames_measured ? mpjpe_sum / frames_measured : 0.0;
+  r["mpjpe_local_m"] = frames_measured ? mpjpe_local_sum / frames_measured : 0.0;
+  r["root_pos_error_m"] = frames_measured ? root_err_sum / frames_measured : 0.0;
+  r["max_torque_ratio"] = max_ratio;
+  r["torque_saturation_fraction"] = actuator_samples ? static_cast<double>(saturated) / actuator_samples : 0.0;
+  r["assist_impulse_Ns"] = assist_impulse;
+  r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
+  r["ground_penetration_m"] = max_penetration;
+  r["ground_shift_m"] = compiled.ground_shift();
+  r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : "spd";
+  r["sim_steps"] = steps_done;
+  r["control_dt_s"] = control_dt;
+  r["body_mass_kg"] = compiled.total_mass();
+  r["actuators"] = nu;
+  r["wall_s"] = wall;
+  r["realtime_factor"] = wall > 0 ? simulated / wall : 0.0;
+  r["config"] = YamlToJson(config);
+  r["config_hash"] = ConfigHash(config);
+  r["seed"] = tc.seed;
+  r["charsim_version"] = kVersion;
+  r["mujoco_version"] = mj_versionString();
+  return result;
+}
+
+}  // namespace charsim::control

@@ -1,0 +1,73 @@
+// Tracking a reference motion in MuJoCo with PD or stable PD control, recording what the simulated
+// body did, and measuring how well and how physically it tracked.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <array>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "model/clip.h"
+#include "sim/character.h"
+#include "sim/compile.h"
+
+namespace charsim::control {
+
+enum class TrackerKind { kPd, kStablePd };
+
+// PD gains of a role at 45 kg: kp in N·m/rad, kd in N·m·s/rad.
+struct Gains {
+  double kp = 300, kd = 30;
+};
+
+// Root assistance: an external, capped PD wrench on the simulated root (off by default).
+struct AssistConfig {
+  bool enabled = false;
+  double max_force = 1500, max_torque = 500;        // N, N·m
+  double kp_position = 5000, kd_position = 500;     // N/m, N·s/m
+  double kp_rotation = 1500, kd_rotation = 150;     // N·m/rad, N·m·s/rad
+};
+
+// Everything a track job reads from the effective config.
+struct TrackConfig {
+  sim::PhysicsOptions physics;
+  sim::CharacterConfig character;
+  TrackerKind tracker = TrackerKind::kStablePd;
+  double rate = 600;  // Hz
+  double kp_scale = 1.0, kd_scale = 1.0;
+  std::array<Gains, sim::kNumRoles> gains{};
+  AssistConfig assist;
+  double fall_contact_height = 0.10;  // m
+  double fall_root_drift = 0.5;       // m
+  double output_fps = 0;              // 0: the input's frame rate
+  bool stop_on_fall = false;
+  uint64_t seed = 0;
+};
+
+// Reads and checks the effective config (see configs/defaults.yaml).
+TrackConfig ReadTrackConfig(const YAML::Node& config);
+
+// What a track job produced.
+struct TrackResult {
+  // The simulated postures on the input skeleton, at the output rate.
+  model::Motion motion;
+  // report.json (keys documented in the README); `wall_s` and `realtime_factor` vary per run.
+  nlohmann::ordered_json report;
+  // Per recorded frame: time_s, mpjpe_m, mpjpe_local_m, root_error_m, contacts, fallen.
+  std::vector<std::array<double, 6>> frame_metrics;
+};
+
+// Progress callback: (simulated seconds, total seconds).
+using Progress = std::function<void(double, double)>;
+
+// Compiles the clip's skeleton with the config's character, then steps physics at
+// sim.timestep with the controller at control.rate, the reference sampled at the exact time.
+// Throws InputError for bad config values; never throws inside the step loop.
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress = nullptr);
+
+// The YAML tree as JSON (numbers and booleans typed), for reports.
+nlohmann::ordered_json YamlToJson(const YAML::Node& node);
+
+}  // namespace charsim::control

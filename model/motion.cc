@@ -1,0 +1,106 @@
+#include "model/motion.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace charsim::model {
+namespace {
+
+Eigen::Quaterniond Slerp(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b, double t) {
+  if (t <= 0.0) return a;
+  if (t >= 1.0) return b;
+  return a.slerp(t, b);  // Eigen's slerp takes the shortest arc.
+}
+
+}  // namespace
+
+void BlendPostures(const Posture& a, const Posture& b, double t, Posture* out) {
+  assert(a.joint_rotations.size() == b.joint_rotations.size());
+  out->joint_rotations.resize(a.joint_rotations.size());
+  out->root_position = a.root_position + t * (b.root_position - a.root_position);
+  if (t <= 0.0) out->root_position = a.root_position;
+  if (t >= 1.0) out->root_position = b.root_position;
+  out->root_orientation = Slerp(a.root_orientation, b.root_orientation, t);
+  for (size_t j = 0; j < a.joint_rotations.size(); ++j) {
+    out->joint_rotations[j] = Slerp(a.joint_rotations[j], b.joint_rotations[j], t);
+  }
+  if (a.joint_translations.size() == b.joint_translations.size()) {
+    out->joint_translations.resize(a.joint_translations.size());
+    for (size_t j = 0; j < a.joint_translations.size(); ++j) {
+      out->joint_translations[j] = t <= 0.0   ? a.joint_translations[j]
+                                   : t >= 1.0 ? b.joint_translations[j]
+                                              : a.joint_translations[j] +
+                                                    t * (b.joint_translations[j] - a.joint_translations[j]);
+    }
+  } else {
+    out->joint_translations = t < 0.5 ? a.joint_translations : b.joint_translations;
+  }
+}
+
+void Motion::Sample(double t, Posture* out) const {
+  assert(!frames.empty());
+  if (frames.size() == 1 || t <= 0.0) {
+    *out = frames.front();
+    return;
+  }
+  const double u = t / frame_time;
+  const size_t last = frames.size() - 1;
+  if (u >= static_cast<double>(last)) {
+    *out = frames.back();
+    return;
+  }
+  const size_t i = static_cast<size_t>(std::floor(u));
+  BlendPostures(frames[i], frames[i + 1], u - static_cast<double>(i), out);
+}
+
+void KeyframeMotion::Sample(double t, Posture* out) const {
+  assert(!keys.empty());
+  if (keys.size() == 1 || t <= keys.front().time) {
+    *out = keys.front().posture;
+    return;
+  }
+  if (t >= keys.back().time) {
+    *out = keys.back().posture;
+    return;
+  }
+  // First key with time > t; t lies in [keys[i].time, keys[i+1].time).
+  const auto it = std::upper_bound(keys.begin(), keys.end(), t,
+                                   [](double v, const Key& k) { return v < k.time; });
+  const size_t i = static_cast<size_t>(it - keys.begin()) - 1;
+  const Key& k0 = keys[i];
+  const Key& k1 = keys[i + 1];
+  const double h = k1.time - k0.time;
+  const double s = (t - k0.time) / h;
+  BlendPostures(k0.posture, k1.posture, s, out);
+  if (s == 0.0) {
+    *out = k0.posture;
+    return;
+  }
+  if (root_interpolation == RootInterpolation::kCatmullRom && keys.size() > 2) {
+    // Cubic Hermite with finite-difference (Catmull-Rom) tangents, one-sided at the ends.
+    auto tangent = [&](size_t k) -> Eigen::Vector3d {
+      const size_t lo = k == 0 ? 0 : k - 1;
+      const size_t hi = k + 1 == keys.size() ? k : k + 1;
+      return (keys[hi].posture.root_position - keys[lo].posture.root_position) /
+             (keys[hi].time - keys[lo].time);
+    };
+    const Eigen::Vector3d m0 = tangent(i) * h, m1 = tangent(i + 1) * h;
+    const double s2 = s * s, s3 = s2 * s;
+    out->root_position = (2 * s3 - 3 * s2 + 1) * k0.posture.root_position + (s3 - 2 * s2 + s) * m0 +
+                         (-2 * s3 + 3 * s2) * k1.posture.root_position + (s3 - s2) * m1;
+  }
+}
+
+Motion KeyframeMotion::ToMotion(double frame_time) const {
+  Motion m;
+  m.frame_time = frame_time;
+  if (keys.empty()) return m;
+  const double t0 = keys.front().time;
+  const int n = static_cast<int>(std::floor(duration() / frame_time + 1e-9)) + 1;
+  m.frames.resize(n);
+  for (int k = 0; k < n; ++k) Sample(t0 + k * frame_time, &m.frames[k]);
+  return m;
+}
+
+}  // namespace charsim::model

@@ -1,0 +1,78 @@
+// Character configuration: body mass, strength, and per-role and per-joint physical parameters,
+// read from the `character:` subtree of the effective config (configs/defaults.yaml).
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace charsim::sim {
+
+// What a segment is, anatomically; decides its default shape, mass share, DoF type and strength.
+enum class Role {
+  kPelvis, kSpine, kChest, kNeck, kHead, kClavicle, kUpperArm, kForearm, kHand, kFinger,
+  kThigh, kShin, kFoot, kToe, kOther
+};
+inline constexpr int kNumRoles = 15;
+// "pelvis", "upper_arm", ... (the keys of character.roles).
+const char* RoleName(Role role);
+std::optional<Role> ParseRole(const std::string& name);
+
+// How a skeleton joint becomes MuJoCo joints.
+enum class DofType {
+  kHinge3,  // one hinge per Euler axis, in the joint's Euler order, per-axis limits
+  kBall,    // a ball joint with a cone limit
+  kHinge,   // one hinge about the joint's axis (or the axis its motion rotates about)
+  kFixed,   // welded
+};
+const char* DofTypeName(DofType type);
+std::optional<DofType> ParseDofType(const std::string& name);
+
+// Defaults of one role (see the comments in configs/defaults.yaml for units).
+struct RoleParams {
+  double mass_fraction = 0.0;  // of total mass, per side; 0: volume x density
+  DofType dof = DofType::kHinge3;
+  double limit_deg = 180.0;    // symmetric limit on every axis, degrees
+  double strength = 50.0;      // N·m per axis at 45 kg
+  double radius = 0.03;        // m at 1.75 m standing height
+  double damping = 1.0;        // N·m·s/rad
+  double armature = 0.01;      // kg·m²
+};
+
+// A per-joint override; unset fields keep the role's values.
+struct JointOverride {
+  std::string pattern;  // exact name or glob (* and ?)
+  int line = 0;         // where it was written, for errors
+  std::optional<Role> role;
+  std::optional<DofType> dof;
+  std::vector<std::array<double, 2>> limits_deg;  // one [lower, upper] per DoF, or one for all
+  std::vector<double> strength;                   // N·m per DoF, or one for all
+  std::optional<double> damping, armature, radius;
+};
+
+struct CharacterConfig {
+  double mass = 70.0;           // kg
+  double height_scale = 1.0;
+  double strength_scale = 1.0;
+  double density = 1000.0;      // kg/m³
+  double friction = 1.0;
+  std::string unit;             // "" = detect
+  std::string up;               // "" = detect
+  std::array<RoleParams, kNumRoles> roles{};
+  std::vector<JointOverride> joints;
+  std::string source = "character";  // for error messages
+
+  const RoleParams& role(Role r) const { return roles[static_cast<int>(r)]; }
+};
+
+// Reads and checks `node` (the merged `character` subtree). Throws InputError on a value out of
+// range: mass <= 0, strength <= 0, lower > upper, unknown role or DoF type.
+CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& source = "character");
+
+// True when `name` matches glob `pattern` (* any run, ? any one character).
+bool GlobMatch(const std::string& pattern, const std::string& name);
+
+}  // namespace charsim::sim

@@ -1,0 +1,672 @@
+#include "sim/compile.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numbers>
+
+#include "model/error.h"
+#include "model/kinematics.h"
+#include "model/yaml_util.h"
+
+namespace charsim::sim {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kDegToRad = kPi / 180.0;
+
+std::string XmlEscape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      case '\'': out += "&apos;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string V3(const Eigen::Vector3d& v) { return fmt::format("{:.9g} {:.9g} {:.9g}", v.x(), v.y(), v.z()); }
+std::string Q4(const Eigen::Quaterniond& q) { return fmt::format("{:.9g} {:.9g} {:.9g} {:.9g}", q.w(), q.x(), q.y(), q.z()); }
+
+Eigen::Matrix3d FileToWorld(int up_axis) {
+  Eigen::Matrix3d r;
+  if (up_axis == 1) {
+    r << 1, 0, 0, 0, 0, -1, 0, 1, 0;  // +90° about X: file Y -> world Z, file Z -> world -Y
+  } else if (up_axis == 0) {
+    r << 0, 0, -1, 0, 1, 0, 1, 0, 0;  // -90° about Y: file X -> world Z
+  } else {
+    r.setIdentity();
+  }
+  return r;
+}
+
+double WrapNear(double a, double target) { return a + 2.0 * kPi * std::round((target - a) / (2.0 * kPi)); }
+
+// One geom of a segment, in its body frame (metres).
+struct Geom {
+  std::string type;  // capsule, sphere, box
+  Eigen::Vector3d from = Eigen::Vector3d::Zero(), to = Eigen::Vector3d::Zero();  // capsule
+  Eigen::Vector3d pos = Eigen::Vector3d::Zero();                                 // sphere, box
+  Eigen::Quaterniond quat = Eigen::Quaterniond::Identity();                      // box
+  Eigen::Vector3d half = Eigen::Vector3d::Zero();                                // box half sizes
+  double radius = 0.0;
+  bool contact = true;
+  double Volume() const {
+    if (type == "capsule") return kPi * radius * radius * (to - from).norm() + 4.0 / 3.0 * kPi * std::pow(radius, 3);
+    if (type == "sphere") return 4.0 / 3.0 * kPi * std::pow(radius, 3);
+    return 8.0 * half.prod();
+  }
+};
+
+}  // namespace
+
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f) {
+  PhysicsOptions p;
+  p.timestep = ReadDouble(n["timestep"], f, "sim.timestep");
+  if (!(p.timestep > 0 && p.timestep <= 0.05)) throw InputError(f, LineOf(n["timestep"]), fmt::format("expected sim.timestep in (0, 0.05] s, got {}", p.timestep));
+  p.integrator = ReadString(n["integrator"], f, "sim.integrator");
+  if (p.integrator != "euler" && p.integrator != "implicit") {
+    throw InputError(f, LineOf(n["integrator"]), "expected sim.integrator euler or implicit, got '" + p.integrator + "'");
+  }
+  p.iterations = ReadInt(n["iterations"], f, "sim.iterations");
+  if (p.iterations < 1) throw InputError(f, LineOf(n["iterations"]), "expected sim.iterations >= 1");
+  p.gravity = ReadDouble(n["gravity"], f, "sim.gravity");
+  p.ground = ReadBool(n["ground"], f, "sim.ground");
+  return p;
+}
+
+double CompiledModel::total_mass() const {
+  double m = 0;
+  for (const auto& s : segments_) m += s.mass;
+  return m;
+}
+
+void CompiledModel::PostureToQpos(const model::Posture& posture, const double* hint, double* qpos) const {
+  // World transform (file frame) of the simulated root: walk down from the file root.
+  Eigen::Vector3d p = posture.root_position;
+  Eigen::Quaterniond q = posture.root_orientation;
+  if (sim_root_ != 0) {
+    std::vector<int> chain;
+    for (int s = sim_root_; s != 0; s = skeleton_.parent_of(model::SegmentIndex(s)).value()) chain.push_back(s);
+    const bool translated = posture.joint_translations.size() == posture.joint_rotations.size() && !posture.joint_translations.empty();
+    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+      const int j = *it - 1;
+      const Eigen::Vector3d& attach = translated ? posture.joint_translations[j] : skeleton_.joints()[j].parent_attachment;
+      p = p + q * attach;
+      q = q * posture.joint_rotations[j];
+    }
+  }
+  const Eigen::Vector3d pw = ToWorld(p);
+  const Eigen::Quaterniond qw = (q_WF_ * q * q_WF_.conjugate()).normalized();
+  qpos[0] = pw.x();
+  qpos[1] = pw.y();
+  qpos[2] = pw.z();
+  qpos[3] = qw.w();
+  qpos[4] = qw.x();
+  qpos[5] = qw.y();
+  qpos[6] = qw.z();
+  for (size_t j = 0; j < joints_.size(); ++j) {
+    const JointDofs& d = joints_[j];
+    if (d.count == 0) continue;
+    const Eigen::Quaterniond& r = posture.joint_rotations[j];
+    double* out = qpos + d.qpos_adr;
+    if (d.type == DofType::kHinge3) {
+      const Eigen::Vector3d a = hint ? model::QuaternionToEulerNear(r, d.order, Eigen::Vector3d(hint[d.qpos_adr], hint[d.qpos_adr + 1], hint[d.qpos_adr + 2]))
+                                     : model::QuaternionToEuler(r, d.order);
+      out[0] = a[0];
+      out[1] = a[1];
+      out[2] = a[2];
+    } else if (d.type == DofType::kHinge) {
+      const Eigen::Quaterniond rn = r.normalized();
+      double angle = 2.0 * std::atan2(rn.vec().dot(d.axis_file), rn.w());
+      if (hint) angle = WrapNear(angle, hint[d.qpos_adr]);
+      else angle = WrapNear(angle, 0.0);
+      out[0] = angle;
+    } else if (d.type == DofType::kBall) {
+      Eigen::Quaterniond qb = (q_WF_ * r * q_WF_.conjugate()).normalized();
+      if (hint && (qb.w() * hint[d.qpos_adr] + qb.x() * hint[d.qpos_adr + 1] + qb.y() * hint[d.qpos_adr + 2] + qb.z() * hint[d.qpos_adr + 3]) < 0) {
+        qb.coeffs() = -qb.coeffs();
+      }
+      out[0] = qb.w();
+      out[1] = qb.x();
+      out[2] = qb.y();
+      out[3] = qb.z();
+    }
+  }
+}
+
+void CompiledModel::QposToPosture(const double* qpos, const model::Posture& reference, model::Posture* out) const {
+  *out = reference;
+  const Eigen::Vector3d pw(qpos[0], qpos[1], qpos[2]);
+  const Eigen::Quaterniond qw(qpos[3], qpos[4], qpos[5], qpos[6]);
+  const Eigen::Vector3d p = R_WF_.transpose() * (pw - Eigen::Vector3d(0, 0, ground_shift_)) / scale_;
+  const Eigen::Quaterniond q = (q_WF_.conjugate() * qw.normalized() * q_WF_).normalized();
+  if (sim_root_ == 0) {
+    out->root_position = p;
+    out->root_orientation = q;
+  } else {
+    // Parent of the simulated root, from the reference (it is static).
+    std::vector<int> chain;
+    for (int s = skeleton_.parent_of(model::SegmentIndex(sim_root_)).value(); s != 0; s = skeleton_.parent_of(model::SegmentIndex(s)).value()) {
+      chain.push_back(s);
+    }
+    const int nj = skeleton_.num_joints();
+    if (static_cast<int>(out->joint_translations.size()) != nj) {
+      out->joint_translations.resize(nj);
+      for (int j = 0; j < nj; ++j) out->joint_translations[j] = skeleton_.joints()[j].parent_attachment;
+    }
+    Eigen::Vector3d pp = reference.root_position;
+    Eigen::Quaterniond qp = reference.root_orientation;
+    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
+      pp = pp + qp * out->joint_translations[*it - 1];
+      qp = qp * reference.joint_rotations[*it - 1];
+    }
+    const int j = sim_root_ - 1;
+    out->joint_translations[j] = qp.conjugate() * (p - pp);
+    out->joint_rotations[j] = (qp.conjugate() * q).normalized();
+  }
+  for (size_t j = 0; j < joints_.size(); ++j) {
+    const JointDofs& d = joints_[j];
+    if (segments_[j + 1].body < 0 || static_cast<int>(j) + 1 == sim_root_) continue;
+    const double* in = qpos + d.qpos_adr;
+    switch (d.type) {
+      case DofType::kHinge3: out->joint_rotations[j] = model::EulerToQuaternion(Eigen::Vector3d(in[0], in[1], in[2]), d.order); break;
+      case DofType::kHinge: out->joint_rotations[j] = Eigen::Quaterniond(Eigen::AngleAxisd(in[0], d.axis_file)); break;
+      case DofType::kBall:
+        out->joint_rotations[j] = (q_WF_.conjugate() * Eigen::Quaterniond(in[0], in[1], in[2], in[3]).normalized() * q_WF_).normalized();
+        break;
+      case DofType::kFixed: out->joint_rotations[j] = Eigen::Quaterniond::Identity(); break;
+    }
+  }
+}
+
+CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
+                      const PhysicsOptions& physics, const model::Motion* motion) {
+  CompiledModel c;
+  c.skeleton_ = skeleton;
+  const int ns = skeleton.num_segments();
+  const int nj = skeleton.num_joints();
+  c.R_WF_ = FileToWorld(units.up_axis);
+  c.q_WF_ = Eigen::Quaterniond(c.R_WF_);
+  const bool has_frames = motion && !motion->frames.empty();
+
+  // Reference (standing) posture: the first frame, else the rest pose at the root offset.
+  model::Posture ref = has_frames ? motion->frames.front() : model::Posture::Rest(nj);
+  if (!has_frames) ref.root_position = skeleton.root_offset();
+  model::SkeletonPose ref_pose;
+  model::ForwardKinematics(skeleton, ref, &ref_pose);
+
+  // Scale: file units to metres, times the character's height scale.
+  c.scale_ = units.metres_per_unit * character.height_scale;
+  const double height_m = std::max(0.3, units.height * c.scale_);
+  const double size_scale = height_m / 1.75;
+
+  // A static file root (constant, with one child whose translation channels move): simulate from
+  // that child (Bandai-style "joint_Root" ground frames).
+  c.sim_root_ = 0;
+  if (has_frames) {
+    while (true) {
+      const model::Segment& s = skeleton.segments()[c.sim_root_];
+      if (s.child_joints.size() != 1) break;
+      const model::Posture& f0 = motion->frames.front();
+      bool root_static = true, child_moves = false;
+      const int cj = s.child_joints[0].value();
+      for (const model::Posture& f : motion->frames) {
+        if (c.sim_root_ == 0) {
+          root_static &= (f.root_position - f0.root_position).norm() < 1e-9 && model::AngleBetween(f.root_orientation, f0.root_orientation) < 1e-9;
+        } else {
+          const int j = c.sim_root_ - 1;
+          root_static &= model::AngleBetween(f.joint_rotations[j], f0.joint_rotations[j]) < 1e-9 &&
+                         (f.joint_translations.empty() || (f.joint_translations[j] - f0.joint_translations[j]).norm() < 1e-9);
+        }
+        if (!f.joint_translations.empty()) child_moves |= (f.joint_translations[cj] - f0.joint_translations[cj]).norm() > 1e-6;
+      }
+      if (!root_static || !child_moves) break;
+      c.sim_root_ = skeleton.joints()[cj].child.value();
+    }
+  }
+  std::vector<bool> simulated(ns, false);
+  simulated[c.sim_root_] = true;
+  for (int s = c.sim_root_ + 1; s < ns; ++s) {
+    const int p = skeleton.parent_of(model::SegmentIndex(s)).value();
+    simulated[s] = simulated[p];
+  }
+
+  // Roles and sides.
+  c.segments_.resize(ns);
+  for (int s = 0; s < ns; ++s) {
+    SegmentInfo& info = c.segments_[s];
+    const std::string& name = skeleton.segments()[s].name;
+    if (const auto g = RoleFromName(name)) {
+      info.role = g->role;
+      info.side = g->side;
+    } else if (s == c.sim_root_) {
+      info.role = Role::kPelvis;
+    } else {
+      info.role = Role::kOther;
+    }
+    for (const JointOverride& o : character.joints) {
+      if (o.role && GlobMatch(o.pattern, name)) info.role = *o.role;
+    }
+    if (s == c.sim_root_ && info.role == Role::kOther) info.role = Role::kPelvis;
+  }
+  // Every override must name at least one joint.
+  for (const JointOverride& o : character.joints) {
+    bool any = false;
+    std::vector<std::string> names;
+    for (const auto& seg : skeleton.segments()) {
+      any |= GlobMatch(o.pattern, seg.name);
+      names.push_back(seg.name);
+    }
+    if (!any) {
+      const std::string near = NearestName(o.pattern, names);
+      throw InputError(character.source, o.line,
+                       "character.joints: '" + o.pattern + "' names no joint of this skeleton" + (near.empty() ? "" : " (did you mean '" + near + "'?)"));
+    }
+  }
+
+  // Joint DoFs, limits, strength.
+  const double mass_scale = character.mass / 45.0;  // DeepMimic's humanoid weighs 45 kg
+  c.joints_.resize(nj);
+  for (int j = 0; j < nj; ++j) {
+    const model::Joint& joint = skeleton.joints()[j];
+    const int child = joint.child.value();
+    JointDofs& d = c.joints_[j];
+    const RoleParams& rp = character.role(c.segments_[child].role);
+    DofType type = rp.dof;
+    const JointOverride* ov_limits = nullptr;
+    const JointOverride* ov_strength = nullptr;
+    double damping = rp.damping, armature = rp.armature;
+    for (const JointOverride& o : character.joints) {
+      if (!GlobMatch(o.pattern, joint.name)) continue;
+      if (o.dof) type = *o.dof;
+      if (!o.limits_deg.empty()) ov_limits = &o;
+      if (!o.strength.empty()) ov_strength = &o;
+      if (o.damping) damping = *o.damping;
+      if (o.armature) armature = *o.armature;
+    }
+    if (joint.dof == 0 || !simulated[child] || child == c.sim_root_) type = DofType::kFixed;
+    if (joint.dof == 1 && type != DofType::kFixed) type = DofType::kHinge;
+    d.type = type;
+    d.order = joint.euler_order;
+    d.damping = damping;
+    d.armature = armature;
+    d.count = type == DofType::kFixed ? 0 : type == DofType::kHinge ? 1 : 3;
+    if (type == DofType::kHinge) {
+      if (joint.dof == 1) {
+        d.axis_file = joint.axis;
+      } else {
+        // The axis the motion rotates this joint about most: the principal direction of its
+        // rotation vectors; without motion, the file's X axis (the usual lateral axis).
+        Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+        if (has_frames) {
+          for (const model::Posture& f : motion->frames) {
+            const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[j]);
+            scatter += v * v.transpose();
+          }
+        }
+        if (scatter.trace() > 1e-8) {
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
+          d.axis_file = es.eigenvectors().col(2).normalized();
+          // Sign: most of the motion at positive angles.
+          double sum = 0;
+          for (const model::Posture& f : motion->frames) sum += model::QuaternionToRotationVector(f.joint_rotations[j]).dot(d.axis_file);
+          if (sum < 0) d.axis_file = -d.axis_file;
+        } else {
+          d.axis_file = Eigen::Vector3d::UnitX();
+        }
+      }
+    }
+    for (int k = 0; k < d.count; ++k) {
+      // Limits: character override, then the skeleton's own, then the role's symmetric default.
+      double lo = -rp.limit_deg * kDegToRad, hi = rp.limit_deg * kDegToRad;
+      const int skel_k = (type == DofType::kHinge) ? 0 : k;
+      if (joint.dof == d.count && joint.limits[skel_k].is_limited()) {
+        lo = joint.limits[skel_k].lower;
+        hi = joint.limits[skel_k].upper;
+      }
+      if (ov_limits) {
+        const auto& l = ov_limits->limits_deg[std::min<size_t>(k, ov_limits->limits_deg.size() - 1)];
+        lo = l[0] * kDegToRad;
+        hi = l[1] * kDegToRad;
+      }
+      d.lower[k] = lo;
+      d.upper[k] = hi;
+      double strength = rp.strength * mass_scale;
+      if (joint.dof == d.count && joint.strength[skel_k] > 0) strength = joint.strength[skel_k];
+      if (ov_strength) strength = ov_strength->strength[std::min<size_t>(k, ov_strength->strength.size() - 1)];
+      d.strength[k] = strength * character.strength_scale;
+    }
+  }
+
+  // Geometry, in each body's frame (metres). Body frames are world-aligned at rest, so a
+  // segment-frame offset v becomes scale * R_WF * v.
+  auto local = [&](const Eigen::Vector3d& v_file) -> Eigen::Vector3d { return c.scale_ * (c.R_WF_ * v_file); };
+  std::vector<std::vector<Geom>> geoms(ns);
+  std::vector<int> end_site_base(ns, 0);
+  for (int s = 1; s < ns; ++s) end_site_base[s] = end_site_base[s - 1] + static_cast<int>(skeleton.segments()[s - 1].end_sites.size());
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s]) continue;
+    const model::Segment& seg = skeleton.segments()[s];
+    const SegmentInfo& info = c.segments_[s];
+    double radius = character.role(info.role).radius * size_scale;
+    for (const JointOverride& o : character.joints) {
+      if (o.radius && GlobMatch(o.pattern, seg.name)) radius = *o.radius;
+    }
+    std::vector<Eigen::Vector3d> ends;
+    for (model::JointIndex cj : seg.child_joints) {
+      const Eigen::Vector3d v = local(skeleton.joint(cj).parent_attachment);
+      if (v.norm() > 1e-6) ends.push_back(v);
+    }
+    for (const model::EndSite& e : seg.end_sites) {
+      const Eigen::Vector3d v = local(e.offset);
+      if (v.norm() > 1e-6) ends.push_back(v);
+    }
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& e : ends) mean += e;
+    if (!ends.empty()) mean /= static_cast<double>(ends.size());
+    Geom g;
+    g.radius = radius;
+    if (info.role == Role::kFoot) {
+      // A box from heel to toe tip, flat on the ground in the reference posture.
+      const Eigen::Vector3d ankle = c.ToWorld(ref_pose.segment_positions[s]);
+      Eigen::Vector3d tip = ankle;
+      double lowest = ankle.z() - radius;
+      std::vector<int> stack = {s};
+      while (!stack.empty()) {
+        const int t = stack.back();
+        stack.pop_back();
+        std::vector<Eigen::Vector3d> pts;
+        if (t != s) pts.push_back(c.ToWorld(ref_pose.segment_positions[t]));
+        for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) {
+          pts.push_back(c.ToWorld(ref_pose.end_site_positions[end_site_base[t] + e]));
+        }
+        for (const auto& p : pts) {
+          const Eigen::Vector2d h = (p - ankle).head<2>();
+          if (h.norm() > (tip - ankle).head<2>().norm()) tip = p;
+          lowest = std::min(lowest, p.z());
+        }
+        for (model::JointIndex cj : skeleton.segments()[t].child_joints) stack.push_back(skeleton.joint(cj).child.value());
+      }
+      Eigen::Vector3d forward(tip.x() - ankle.x(), tip.y() - ankle.y(), 0.0);
+      double length = forward.norm();
+      if (length < 0.05 * size_scale) {
+        forward = Eigen::Vector3d::UnitX();
+        length = 0.15 * size_scale;
+      }
+      forward.normalize();
+      const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d lateral = up.cross(forward);
+      const double heel = 0.3 * length;
+      const double height = std::max(0.04 * size_scale, ankle.z() - lowest);
+      const Eigen::Vector3d centre_w = ankle + forward * (length - heel) / 2.0 + up * (lowest + height / 2.0 - ankle.z());
+      Eigen::Matrix3d box_w;
+      box_w << forward, lateral, up;
+      const Eigen::Quaterniond q_body_w = (c.q_WF_ * ref_pose.segment_orientations[s] * c.q_WF_.conjugate()).normalized();
+      g.type = "box";
+      g.pos = q_body_w.conjugate() * (centre_w - ankle);
+      g.quat = (q_body_w.conjugate() * Eigen::Quaterniond(box_w)).normalized();
+      g.half = Eigen::Vector3d((length + heel) / 2.0, 0.2 * (length + heel) + 0.01, height / 2.0);
+    } else if (info.role == Role::kHead || info.role == Role::kHand) {
+      g.type = "sphere";
+      g.pos = ends.empty() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(mean / 2.0);
+      if (info.role == Role::kHand && !ends.empty()) g.radius = std::min(radius, std::max(0.02 * size_scale, mean.norm() * 0.5));
+    } else if (info.role == Role::kPelvis && ends.size() >= 2) {
+      // Between the two children farthest apart (the hips).
+      double best = -1;
+      for (size_t a = 0; a < ends.size(); ++a) {
+        for (size_t b = a + 1; b < ends.size(); ++b) {
+          if ((ends[a] - ends[b]).norm() > best) {
+            best = (ends[a] - ends[b]).norm();
+            g.from = ends[a];
+            g.to = ends[b];
+          }
+        }
+      }
+      g.type = "capsule";
+      if (best < 1e-3) {
+        g.type = "sphere";
+        g.pos = Eigen::Vector3d::Zero();
+      }
+    } else if (!ends.empty() && mean.norm() > 1e-3) {
+      g.type = "capsule";
+      g.from = Eigen::Vector3d::Zero();
+      g.to = mean;
+      // Keep the round ends inside the segment's span where it is long enough.
+      const double len = mean.norm();
+      if (len > 2.5 * radius) {
+        g.from = mean / len * radius;
+        g.to = mean - mean / len * radius;
+      } else {
+        g.radius = std::min(radius, std::max(0.5 * len, 0.01 * size_scale));
+      }
+    } else {
+      g.type = "sphere";
+      g.radius = std::min(radius, 0.03 * size_scale);
+    }
+    if (info.role == Role::kToe || info.role == Role::kFinger) g.contact = false;
+    geoms[s].push_back(g);
+  }
+
+  // Masses: each role's fraction per side, shared by volume; roles without a fraction by
+  // density; then all scaled to the total mass.
+  std::vector<double> volume(ns, 0.0), mass(ns, 0.0);
+  for (int s = 0; s < ns; ++s) {
+    for (const Geom& g : geoms[s]) volume[s] += g.Volume();
+  }
+  for (int r = 0; r < kNumRoles; ++r) {
+    for (int side = -1; side <= 1; ++side) {
+      double vol = 0;
+      for (int s = 0; s < ns; ++s) {
+        if (simulated[s] && static_cast<int>(c.segments_[s].role) == r && c.segments_[s].side == side) vol += volume[s];
+      }
+      if (vol <= 0) continue;
+      const double fraction = character.roles[r].mass_fraction;
+      for (int s = 0; s < ns; ++s) {
+        if (!simulated[s] || static_cast<int>(c.segments_[s].role) != r || c.segments_[s].side != side) continue;
+        mass[s] = fraction > 0 ? fraction * character.mass * volume[s] / vol : character.density * volume[s];
+      }
+    }
+  }
+  double total = 0;
+  for (int s = 0; s < ns; ++s) {
+    if (simulated[s]) total += mass[s];
+  }
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s]) continue;
+    if (skeleton.segments()[s].mass > 0) continue;
+    mass[s] *= character.mass / total;
+  }
+  for (int s = 0; s < ns; ++s) {
+    if (skeleton.segments()[s].mass > 0 && simulated[s]) mass[s] = skeleton.segments()[s].mass;
+    mass[s] = simulated[s] ? std::max(mass[s], 1e-3) : 0.0;
+    c.segments_[s].mass = mass[s];
+    c.segments_[s].shape = geoms[s].empty() ? "" : geoms[s][0].type;
+  }
+
+  // MJCF text.
+  std::string x;
+  x.reserve(1 << 16);
+  fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
+  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\"/>\n",
+                 physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", physics.iterations, physics.gravity);
+  fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 1000 + 40 * ns, 200 + 10 * ns);
+  fmt::format_to(std::back_inserter(x),
+                 "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"
+                 "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",
+                 character.friction);
+  x += "  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>\n";
+  x += "  <worldbody>\n    <light directional=\"true\" pos=\"0 0 5\" dir=\"0 0 -1\"/>\n";
+  if (physics.ground) {
+    fmt::format_to(std::back_inserter(x),
+                   "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.5 0.55 0.6 1\"/>\n",
+                   character.friction);
+  }
+  std::string actuators;
+  auto joint_name = [&](int j, int k) {
+    const JointDofs& d = c.joints_[j];
+    const std::string& n = skeleton.joints()[j].name;
+    if (d.type == DofType::kHinge3) return n + "_" + static_cast<char>('x' + model::AxesOf(d.order)[k]);
+    return n;
+  };
+  // Depth-first body tree from the simulated root.
+  struct Item {
+    int segment;
+    int depth;
+    bool close;
+  };
+  std::vector<Item> todo = {{c.sim_root_, 2, false}};
+  while (!todo.empty()) {
+    const Item it = todo.back();
+    todo.pop_back();
+    const std::string ind(static_cast<size_t>(it.depth) * 2, ' ');
+    if (it.close) {
+      x += ind + "</body>\n";
+      continue;
+    }
+    const int s = it.segment;
+    const model::Segment& seg = skeleton.segments()[s];
+    const Eigen::Vector3d pos = s == c.sim_root_ ? Eigen::Vector3d::Zero() : local(skeleton.joints()[s - 1].parent_attachment);
+    fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos));
+    if (s == c.sim_root_) {
+      x += ind + "  <freejoint name=\"root\"/>\n";
+    } else {
+      const int j = s - 1;
+      const JointDofs& d = c.joints_[j];
+      for (int k = 0; k < d.count; ++k) {
+        const std::string jn = XmlEscape(joint_name(j, k));
+        if (d.type == DofType::kBall) {
+          if (k == 0) {
+            fmt::format_to(std::back_inserter(x), "{}  <joint name=\"{}\" type=\"ball\" range=\"0 {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn,
+                           std::max(std::abs(d.lower[0]), std::abs(d.upper[0])), d.damping, d.armature);
+          }
+          const Eigen::Vector3d gear = Eigen::Vector3d::Unit(k);
+          fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}_{}\" joint=\"{}\" gear=\"{} 0 0 0\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, k, jn,
+                         V3(gear), -d.strength[k], d.strength[k]);
+          continue;
+        }
+        const Eigen::Vector3d axis = d.type == DofType::kHinge ? Eigen::Vector3d(c.R_WF_ * d.axis_file)
+                                                               : Eigen::Vector3d(c.R_WF_.col(model::AxesOf(d.order)[k]));
+        fmt::format_to(std::back_inserter(x),
+                       "{}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\" range=\"{:.9g} {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn, V3(axis),
+                       d.lower[k], d.upper[k], d.damping, d.armature);
+        fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}\" joint=\"{}\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, jn, -d.strength[k], d.strength[k]);
+      }
+    }
+    const double gm = mass[s] / std::max<size_t>(1, geoms[s].size());
+    for (const Geom& g : geoms[s]) {
+      const std::string contact = g.contact ? "" : " contype=\"0\" conaffinity=\"0\"";
+      if (g.type == "capsule") {
+        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"capsule\" fromto=\"{} {}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.from), V3(g.to), g.radius, gm, contact);
+      } else if (g.type == "sphere") {
+        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"sphere\" pos=\"{}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), g.radius, gm, contact);
+      } else {
+        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"box\" pos=\"{}\" quat=\"{}\" size=\"{}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), Q4(g.quat), V3(g.half), gm, contact);
+      }
+    }
+    todo.push_back({s, it.depth, true});
+    for (auto cj = seg.child_joints.rbegin(); cj != seg.child_joints.rend(); ++cj) {
+      todo.push_back({skeleton.joint(*cj).child.value(), it.depth + 1, false});
+    }
+  }
+  x += "  </worldbody>\n";
+  if (!actuators.empty()) x += "  <actuator>\n" + actuators + "  </actuator>\n";
+  x += "</mujoco>\n";
+  c.mjcf_ = x;
+
+  // Load through an in-memory VFS.
+  auto vfs = std::make_unique<mjVFS>();
+  mj_defaultVFS(vfs.get());
+  const char* kName = "charsim_model.xml";
+  if (mj_makeEmptyFileVFS(vfs.get(), kName, static_cast<int>(x.size())) != 0) throw std::runtime_error("cannot create MuJoCo VFS file");
+  const int idx = mj_findFileVFS(vfs.get(), kName);
+  std::memcpy(vfs->filedata[idx], x.data(), x.size());
+  std::string error(1024, '\0');
+  mjModel* m = mj_loadXML(kName, vfs.get(), error.data(), static_cast<int>(error.size()));
+  mj_deleteVFS(vfs.get());
+  if (!m) {
+    error.resize(std::strlen(error.c_str()));
+    throw InputError(skeleton.segments()[0].name, 0, "MuJoCo rejected the compiled model: " + error);
+  }
+  c.model_.reset(m);
+
+  // Addresses.
+  for (int s = 0; s < ns; ++s) c.segments_[s].body = simulated[s] ? mj_name2id(m, mjOBJ_BODY, skeleton.segments()[s].name.c_str()) : -1;
+  for (int j = 0; j < nj; ++j) {
+    JointDofs& d = c.joints_[j];
+    if (d.count == 0) continue;
+    const int jid = mj_name2id(m, mjOBJ_JOINT, joint_name(j, 0).c_str());
+    d.qpos_adr = m->jnt_qposadr[jid];
+    d.dof_adr = m->jnt_dofadr[jid];
+    const std::string an = d.type == DofType::kBall ? joint_name(j, 0) + "_0" : joint_name(j, 0);
+    d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
+  }
+
+  // Ground shift: the reference posture's lowest geom point touches z = 0.
+  c.ground_shift_ = 0.0;
+  MjDataPtr data(mj_makeData(m));
+  c.PostureToQpos(ref, nullptr, data->qpos);
+  mj_kinematics(m, data.get());
+  double lowest = INFINITY;
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (m->geom_type[g] == mjGEOM_PLANE) continue;
+    const double* xm = data->geom_xmat + 9 * g;
+    const double* sz = m->geom_size + 3 * g;
+    const double z = data->geom_xpos[3 * g + 2];
+    double low = z;
+    switch (m->geom_type[g]) {
+      case mjGEOM_SPHERE: low = z - sz[0]; break;
+      case mjGEOM_CAPSULE: low = z - std::abs(xm[8]) * sz[1] - sz[0]; break;
+      case mjGEOM_BOX: low = z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2]; break;
+      default: break;
+    }
+    lowest = std::min(lowest, low);
+  }
+  if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
+  return c;
+}
+
+std::string Summary(const CompiledModel& c) {
+  std::string out;
+  const auto& sk = c.skeleton();
+  fmt::format_to(std::back_inserter(out), "{:<28} {:<10} {:>4} {:<8} {:>8}  {:<7} {:>4}  {:<24} {}\n", "segment", "role", "side", "shape", "mass_kg", "dof",
+                 "n", "limits_deg", "strength_Nm");
+  for (int s = 0; s < sk.num_segments(); ++s) {
+    const SegmentInfo& info = c.segments()[s];
+    std::string dof = "free", limits, strength;
+    int n = 6;
+    if (s != c.sim_root()) {
+      if (s == 0 || info.body < 0) {
+        dof = "static";
+        n = 0;
+      } else {
+        const JointDofs& d = c.joints()[s - 1];
+        dof = DofTypeName(d.type);
+        n = d.count;
+        for (int k = 0; k < d.count; ++k) {
+          if (d.type == DofType::kBall) {
+            if (k == 0) limits += fmt::format("cone {:.0f}", d.upper[0] * 180 / kPi);
+          } else {
+            limits += fmt::format("{}[{:.0f},{:.0f}]", k ? " " : "", d.lower[k] * 180 / kPi, d.upper[k] * 180 / kPi);
+          }
+          strength += fmt::format("{}{:.0f}", k ? " " : "", d.strength[k]);
+        }
+      }
+    }
+    fmt::format_to(std::back_inserter(out), "{:<28} {:<10} {:>4} {:<8} {:>8.3f}  {:<7} {:>4}  {:<24} {}\n", sk.segments()[s].name, RoleName(info.role),
+                   info.side > 0 ? "L" : info.side < 0 ? "R" : "-", info.shape, info.mass, dof, n, limits, strength);
+  }
+  fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m\n", c.total_mass(),
+                 c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift());
+  return out;
+}
+
+}  // namespace charsim::sim

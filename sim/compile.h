@@ -1,0 +1,131 @@
+// Compiles a model/ skeleton and a character config into a MuJoCo 2.2.2 model, through MJCF text
+// loaded from an in-memory VFS (2.2.2 has no model-editing API).
+//
+// Frames: the file's axes and units stay in model/; here a file vector v becomes
+// `scale * R_WF * v` in MuJoCo's world (Z up, metres), and a file rotation R becomes
+// R_WF * R * R_WF^T. Every MuJoCo body frame is aligned with the world in the rest pose, so a
+// BVH joint rotation maps to its joint's qpos exactly (hinge3: the Euler angles themselves).
+#pragma once
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <string>
+#include <vector>
+#include <yaml-cpp/yaml.h>
+
+#include "model/clip.h"
+#include "sim/character.h"
+
+namespace charsim::sim {
+
+struct MjModelDeleter {
+  void operator()(mjModel* m) const { mj_deleteModel(m); }
+};
+struct MjDataDeleter {
+  void operator()(mjData* d) const { mj_deleteData(d); }
+};
+using MjModelPtr = std::unique_ptr<mjModel, MjModelDeleter>;
+using MjDataPtr = std::unique_ptr<mjData, MjDataDeleter>;
+
+// Physics options written into the MJCF (`sim:` in defaults.yaml).
+struct PhysicsOptions {
+  double timestep = 1.0 / 600.0;  // s
+  std::string integrator = "euler";
+  int iterations = 30;
+  double gravity = -9.81;  // m/s² along world Z
+  bool ground = true;
+};
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config");
+
+// How one skeleton joint is simulated.
+struct JointDofs {
+  DofType type = DofType::kFixed;
+  int count = 0;         // MuJoCo DoFs (hinge3: 3, ball: 3, hinge: 1, fixed: 0)
+  int qpos_adr = -1;     // first qpos index
+  int dof_adr = -1;      // first qvel index
+  int actuator_adr = -1; // first actuator (one per DoF)
+  model::EulerOrder order = model::EulerOrder::kZXY;  // hinge3: axis order
+  Eigen::Vector3d axis_file = Eigen::Vector3d::UnitX();  // hinge: axis in the child frame (file axes)
+  std::array<double, 3> strength{0, 0, 0};  // N·m per DoF, as compiled (ctrlrange)
+  std::array<double, 3> lower{0, 0, 0}, upper{0, 0, 0};  // rad per DoF (hinge3, hinge); ball: upper[0] = cone
+  double damping = 0.0, armature = 0.0;
+};
+
+// Per-segment facts of the compiled body.
+struct SegmentInfo {
+  Role role = Role::kOther;
+  int side = 0;          // -1 right, 0 centre, +1 left
+  int body = -1;         // MuJoCo body id, -1 when the segment is not simulated (a static root)
+  double mass = 0.0;     // kg
+  std::string shape;     // capsule, box, sphere
+};
+
+// The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
+class CompiledModel {
+ public:
+  const mjModel* model() const { return model_.get(); }
+  // The MJCF text that was loaded (also what `charsim compile` writes).
+  const std::string& mjcf() const { return mjcf_; }
+  const model::Skeleton& skeleton() const { return skeleton_; }
+  const std::vector<JointDofs>& joints() const { return joints_; }
+  const std::vector<SegmentInfo>& segments() const { return segments_; }
+  // Segment carried by the free joint (0 unless the file's root is a static reference frame).
+  int sim_root() const { return sim_root_; }
+  double total_mass() const;
+  // Metres per file unit, times the character's height scale.
+  double scale() const { return scale_; }
+  // File axes to world axes.
+  const Eigen::Matrix3d& R_WF() const { return R_WF_; }
+  // World height added to every posture so that the first frame's lowest point touches the ground.
+  double ground_shift() const { return ground_shift_; }
+  // Total DoF of the actuated joints (nu).
+  int num_actuators() const { return model_->nu; }
+
+  // A file-frame point (file units) to world metres, ground shift included.
+  Eigen::Vector3d ToWorld(const Eigen::Vector3d& p_file) const { return scale_ * (R_WF_ * p_file) + Eigen::Vector3d(0, 0, ground_shift_); }
+
+  // Writes qpos (nq) for `posture`. `hint` (nq, may be null) keeps hinge3 angles on the branch
+  // nearest to it (continuity); hinge3 is exact whenever the rotation is representable in the
+  // joint's order within the limits (beyond a limit the value is written as is and MuJoCo's
+  // limit constraint pushes back); hinge keeps the twist about its axis; ball is exact.
+  void PostureToQpos(const model::Posture& posture, const double* hint, double* qpos) const;
+  // Reads a posture from qpos. Segments above the simulated root and fixed joints take their
+  // values from `reference` (a posture of the same skeleton).
+  void QposToPosture(const double* qpos, const model::Posture& reference, model::Posture* out) const;
+
+ private:
+  friend CompiledModel Compile(const model::Skeleton&, const model::Units&, const CharacterConfig&,
+                               const PhysicsOptions&, const model::Motion*);
+  MjModelPtr model_;
+  std::string mjcf_;
+  model::Skeleton skeleton_;
+  std::vector<JointDofs> joints_;
+  std::vector<SegmentInfo> segments_;
+  int sim_root_ = 0;
+  double scale_ = 0.01;
+  Eigen::Matrix3d R_WF_ = Eigen::Matrix3d::Identity();
+  Eigen::Quaterniond q_WF_ = Eigen::Quaterniond::Identity();
+  double ground_shift_ = 0.0;
+};
+
+// Detects a segment's role and side from its name (CMU, Mixamo "mixamorig:", Bandai "_L",
+// 3dsMax, generic Left/Right, L/R prefixes); nullopt when no naming convention matches.
+struct RoleGuess {
+  Role role;
+  int side;
+};
+std::optional<RoleGuess> RoleFromName(const std::string& name);
+
+// Compiles. `motion` (may be null) supplies the standing reference posture (its first frame) for
+// shapes and the ground shift, the axes of hinge joints, and the detection of a static root.
+// Throws InputError when a character override names no joint or MuJoCo rejects the model (the
+// message carries MuJoCo's error).
+CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
+                      const PhysicsOptions& physics, const model::Motion* motion);
+
+// A table of segments, roles, masses, DoF, limits and strength (`charsim compile --summary`).
+std::string Summary(const CompiledModel& compiled);
+
+}  // namespace charsim::sim
