@@ -17,6 +17,7 @@ control:
   rate: 600                  # Hz, controller rate; a whole divisor of the physics rate
   kp_scale: 1.0              # scales every kp
   kd_scale: 1.0              # scales every kd
+  contact_aware: true        # stable PD predicts with the current ground contacts holding
   gains:                     # per role, at 45 kg (DeepMimic); scaled by character.mass / 45
     pelvis:    {kp: 1000, kd: 100}
     spine:     {kp: 1000, kd: 100}

@@ -80,6 +80,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config) {
   }
   c.kp_scale = ReadDouble(ctl["kp_scale"], f, "control.kp_scale");
   c.kd_scale = ReadDouble(ctl["kd_scale"], f, "control.kd_scale");
+  c.contact_aware = ReadBool(ctl["contact_aware"], f, "control.contact_aware");
   if (c.kp_scale < 0 || c.kd_scale < 0) throw InputError(f, 0, "expected non-negative control.kp_scale and control.kd_scale");
   for (const auto& kv : ctl["gains"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());
@@ -194,6 +195,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   Eigen::MatrixXd M(nv, nv), A(nv, nv);
   Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
   Eigen::LDLT<Eigen::MatrixXd> ldlt(nv);
+  const double contact_penalty = tc.contact_aware ? 1e3 : 0.0;
 
   // Metrics.
   bool fell = false;
@@ -276,6 +278,19 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
           A(dof, dof) += dt * kd[dof];
           const double pe = perr[dof] + dt * d->qvel[dof];
           b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof];
+        }
+        // Contact-aware: the contacts found by mj_step1 are taken as holding (a penalty on the
+        // contact points' acceleration), so a stance foot is not predicted to spin freely, which
+        // would cancel most of the ankle's stiffness.
+        if (contact_penalty > 0) {
+          const double mu = contact_penalty * M.diagonal().maxCoeff();
+          for (int row = 0; row < d->nefc; ++row) {
+            const int type = d->efc_type[row];
+            if (type != mjCNSTR_CONTACT_FRICTIONLESS && type != mjCNSTR_CONTACT_PYRAMIDAL && type != mjCNSTR_CONTACT_ELLIPTIC) continue;
+            const Eigen::Map<const Eigen::VectorXd> jr(d->efc_J + static_cast<size_t>(row) * nv, nv);
+            A.selfadjointView<Eigen::Lower>().rankUpdate(jr, mu);
+          }
+          A.triangularView<Eigen::StrictlyUpper>() = A.transpose();
         }
         ldlt.compute(A);
         qdd = ldlt.solve(b);

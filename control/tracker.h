@@ -37,6 +37,8 @@ struct TrackConfig {
   TrackerKind tracker = TrackerKind::kStablePd;
   double rate = 600;  // Hz
   double kp_scale = 1.0, kd_scale = 1.0;
+  // Stable PD treats the current ground contacts as holding (see tracker.cc).
+  bool contact_aware = true;
   std::array<Gains, sim::kNumRoles> gains{};
   AssistConfig assist;
   double fall_contact_height = 0.10;  // m

@@ -496,7 +496,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   std::string x;
   x.reserve(1 << 16);
   fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
-  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\"/>\n",
+  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\" jacobian=\"dense\"/>\n",
                  physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", physics.iterations, physics.gravity);
   fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 1000 + 40 * ns, 200 + 10 * ns);
   fmt::format_to(std::back_inserter(x),
@@ -617,7 +617,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   mj_kinematics(m, data.get());
   double lowest = INFINITY;
   for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_type[g] == mjGEOM_PLANE) continue;
+    if (m->geom_type[g] == mjGEOM_PLANE || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
     const double* xm = data->geom_xmat + 9 * g;
     const double* sz = m->geom_size + 3 * g;
     const double z = data->geom_xpos[3 * g + 2];
