@@ -419,7 +419,7 @@ Clip ReadBvh(std::istream& in, const std::string& source, const BvhReadOptions& 
       Posture p;
       ChannelsToPosture(clip.skeleton, clip.layout, values.data(), &p);
       clip.motion.frames.push_back(std::move(p));
-      for (double v : values) clip.raw_channels.push_back(static_cast<float>(v));
+      for (double v : values) clip.raw_channels.push_back(v);
     }
     int extra = 0;
     while (reader.Next(&line)) ++extra;

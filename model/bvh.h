@@ -40,7 +40,7 @@ struct BvhWriteOptions {
   // `hint_frame_time`: each written Euler triple is the equivalent one nearest to the hint at the
   // same time, so a file's own angle branches and wraps are reproduced. Without hints, each
   // triple is the one nearest to the previous frame's (continuous curves).
-  const std::vector<float>* hint_channels = nullptr;
+  const std::vector<double>* hint_channels = nullptr;
   double hint_frame_time = 0.0;
   // Significant digits for channel values.
   int precision = 10;

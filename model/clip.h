@@ -67,7 +67,7 @@ struct Clip {
   // The file's raw channel values, frame-major (num_frames x layout.num_channels()), in degrees and
   // file units as written; empty for keyframe clips. Used as hints to reproduce the file's own
   // angle branches on export.
-  std::vector<float> raw_channels;
+  std::vector<double> raw_channels;
   // Non-fatal remarks made while reading ("declares 3069 frames but has 3070 rows").
   std::vector<std::string> warnings;
 

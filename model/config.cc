@@ -144,7 +144,11 @@ void SetConfigValue(YAML::Node base, const std::string& assignment) {
     m[*it] = overlay;
     overlay.reset(m);  // rebind: plain assignment would overwrite the referenced node
   }
-  MergeConfig(base, overlay, "--set " + key, "");
+  try {
+    MergeConfig(base, overlay, "--set " + key, "");
+  } catch (const InputError& e) {
+    throw InputError(e.file(), 0, e.message());  // a line of the one-line value says nothing
+  }
 }
 
 YAML::Node ConfigAt(const YAML::Node& root, const std::string& path, bool required) {

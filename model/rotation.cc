@@ -138,8 +138,9 @@ Eigen::Quaterniond RotationVectorToQuaternion(const Eigen::Vector3d& v) {
 }
 
 double AngleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  const double d = std::min(1.0, std::abs(a.normalized().dot(b.normalized())));
-  return 2.0 * std::acos(d);
+  // atan2 of the relative rotation keeps full precision near zero (acos of the dot does not).
+  const Eigen::Quaterniond r = a.normalized().conjugate() * b.normalized();
+  return 2.0 * std::atan2(r.vec().norm(), std::abs(r.w()));
 }
 
 }  // namespace charsim::model

@@ -114,7 +114,7 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
     if (pattern == "<any>") continue;  // the template of defaults.yaml, not an override
     JointOverride o;
     o.pattern = pattern;
-    o.line = LineOf(kv.first);
+    o.line = LineOf(kv.second);  // merged keys carry no mark; their values keep the file's
     const YAML::Node& v = kv.second;
     const std::string where = "character.joints." + pattern;
     if (v["role"]) o.role = ReadRole(v["role"], f);

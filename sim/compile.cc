@@ -33,8 +33,8 @@ std::string XmlEscape(const std::string& s) {
   return out;
 }
 
-std::string V3(const Eigen::Vector3d& v) { return fmt::format("{:.9g} {:.9g} {:.9g}", v.x(), v.y(), v.z()); }
-std::string Q4(const Eigen::Quaterniond& q) { return fmt::format("{:.9g} {:.9g} {:.9g} {:.9g}", q.w(), q.x(), q.y(), q.z()); }
+std::string V3(const Eigen::Vector3d& v) { return fmt::format("{:.17g} {:.17g} {:.17g}", v.x(), v.y(), v.z()); }
+std::string Q4(const Eigen::Quaterniond& q) { return fmt::format("{:.17g} {:.17g} {:.17g} {:.17g}", q.w(), q.x(), q.y(), q.z()); }
 
 Eigen::Matrix3d FileToWorld(int up_axis) {
   Eigen::Matrix3d r;
@@ -353,6 +353,58 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   std::vector<std::vector<Geom>> geoms(ns);
   std::vector<int> end_site_base(ns, 0);
   for (int s = 1; s < ns; ++s) end_site_base[s] = end_site_base[s - 1] + static_cast<int>(skeleton.segments()[s - 1].end_sites.size());
+  // Foot points in the world: the ankle, the descendant point farthest ahead (the toe tip) and the
+  // lowest descendant point.
+  struct FootPoints {
+    Eigen::Vector3d ankle, tip;
+    double lowest;
+  };
+  auto foot_points = [&](const model::SkeletonPose& pose, int s) {
+    FootPoints f;
+    f.ankle = c.ToWorld(pose.segment_positions[s]);
+    f.tip = f.ankle;
+    f.lowest = f.ankle.z();
+    std::vector<int> stack = {s};
+    while (!stack.empty()) {
+      const int t = stack.back();
+      stack.pop_back();
+      auto visit = [&](const Eigen::Vector3d& p) {
+        if ((p - f.ankle).head<2>().norm() > (f.tip - f.ankle).head<2>().norm()) f.tip = p;
+        f.lowest = std::min(f.lowest, p.z());
+      };
+      if (t != s) visit(c.ToWorld(pose.segment_positions[t]));
+      for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) visit(c.ToWorld(pose.end_site_positions[end_site_base[t] + e]));
+      for (model::JointIndex cj : skeleton.segments()[t].child_joints) stack.push_back(skeleton.joint(cj).child.value());
+    }
+    return f;
+  };
+  // Each foot's stance posture: the frame where ankle and toe tip are lowest together (the foot
+  // flat on the ground), from at most 1000 evenly spread frames; the reference posture without
+  // frames.
+  std::vector<model::SkeletonPose> stance_pose(ns);
+  {
+    std::vector<double> best(ns, INFINITY);
+    for (int s = 0; s < ns; ++s) {
+      if (c.segments_[s].role == Role::kFoot) stance_pose[s] = ref_pose;
+    }
+    if (has_frames) {
+      const int n = motion->num_frames();
+      const int stride = std::max(1, n / 1000);
+      model::SkeletonPose pose;
+      for (int f = 0; f < n; f += stride) {
+        model::ForwardKinematics(skeleton, motion->frames[f], &pose);
+        for (int s = 0; s < ns; ++s) {
+          if (c.segments_[s].role != Role::kFoot || !simulated[s]) continue;
+          const FootPoints p = foot_points(pose, s);
+          const double score = p.ankle.z() + p.tip.z();
+          if (score < best[s]) {
+            best[s] = score;
+            stance_pose[s] = pose;
+          }
+        }
+      }
+    }
+  }
   for (int s = 0; s < ns; ++s) {
     if (!simulated[s]) continue;
     const model::Segment& seg = skeleton.segments()[s];
@@ -376,26 +428,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     Geom g;
     g.radius = radius;
     if (info.role == Role::kFoot) {
-      // A box from heel to toe tip, flat on the ground in the reference posture.
-      const Eigen::Vector3d ankle = c.ToWorld(ref_pose.segment_positions[s]);
-      Eigen::Vector3d tip = ankle;
-      double lowest = ankle.z() - radius;
-      std::vector<int> stack = {s};
-      while (!stack.empty()) {
-        const int t = stack.back();
-        stack.pop_back();
-        std::vector<Eigen::Vector3d> pts;
-        if (t != s) pts.push_back(c.ToWorld(ref_pose.segment_positions[t]));
-        for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) {
-          pts.push_back(c.ToWorld(ref_pose.end_site_positions[end_site_base[t] + e]));
-        }
-        for (const auto& p : pts) {
-          const Eigen::Vector2d h = (p - ankle).head<2>();
-          if (h.norm() > (tip - ankle).head<2>().norm()) tip = p;
-          lowest = std::min(lowest, p.z());
-        }
-        for (model::JointIndex cj : skeleton.segments()[t].child_joints) stack.push_back(skeleton.joint(cj).child.value());
-      }
+      // A box from heel to toe tip, flat on the ground in the foot's stance posture.
+      const model::SkeletonPose& fp = stance_pose[s];
+      const FootPoints pts = foot_points(fp, s);
+      const Eigen::Vector3d ankle = pts.ankle, tip = pts.tip;
+      const double lowest = std::min(pts.lowest, ankle.z() - radius);
       Eigen::Vector3d forward(tip.x() - ankle.x(), tip.y() - ankle.y(), 0.0);
       double length = forward.norm();
       if (length < 0.05 * size_scale) {
@@ -410,7 +447,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       const Eigen::Vector3d centre_w = ankle + forward * (length - heel) / 2.0 + up * (lowest + height / 2.0 - ankle.z());
       Eigen::Matrix3d box_w;
       box_w << forward, lateral, up;
-      const Eigen::Quaterniond q_body_w = (c.q_WF_ * ref_pose.segment_orientations[s] * c.q_WF_.conjugate()).normalized();
+      const Eigen::Quaterniond q_body_w = (c.q_WF_ * fp.segment_orientations[s] * c.q_WF_.conjugate()).normalized();
       g.type = "box";
       g.pos = q_body_w.conjugate() * (centre_w - ankle);
       g.quat = (q_body_w.conjugate() * Eigen::Quaterniond(box_w)).normalized();
@@ -556,7 +593,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         const Eigen::Vector3d axis = d.type == DofType::kHinge ? Eigen::Vector3d(c.R_WF_ * d.axis_file)
                                                                : Eigen::Vector3d(c.R_WF_.col(model::AxesOf(d.order)[k]));
         fmt::format_to(std::back_inserter(x),
-                       "{}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\" range=\"{:.9g} {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn, V3(axis),
+                       "{}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\" range=\"{:.17g} {:.17g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn, V3(axis),
                        d.lower[k], d.upper[k], d.damping, d.armature);
         fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}\" joint=\"{}\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, jn, -d.strength[k], d.strength[k]);
       }

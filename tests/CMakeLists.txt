@@ -1,0 +1,28 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_library(charsim_test_support STATIC test_support.cc)
+target_include_directories(charsim_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(charsim_test_support PUBLIC charsim::model GTest::gtest fmt::fmt)
+target_compile_definitions(charsim_test_support PUBLIC
+  CHARSIM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
+  CHARSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CHARSIM_BINARY="$<TARGET_FILE:charsim>")
+
+function(charsim_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE charsim_test_support GTest::gtest_main ${CHARSIM_TEST_LIBS})
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+charsim_test(model_tests unit
+  model/rotation_test.cc model/bvh_test.cc model/kinematics_test.cc model/motion_test.cc
+  model/keyframe_test.cc model/config_test.cc model/shared_data_test.cc)
+if(CHARSIM_BUILD_SIM)
+  set(CHARSIM_TEST_LIBS charsim::control)
+  charsim_test(sim_tests integration sim/compile_test.cc)
+  charsim_test(control_tests integration control/track_test.cc)
+  add_dependencies(control_tests charsim)
+endif()
+charsim_test(app_tests integration app/cli_test.cc)
+add_dependencies(app_tests charsim)

@@ -1,0 +1,88 @@
+// The charsim command line: exit codes, messages, no output on bad input, help everywhere.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "tests/test_support.h"
+
+namespace charsim {
+namespace {
+
+using charsim::testing::RunCommand;
+
+std::string Cli() { return charsim::testing::CharsimBinary(); }
+
+TEST(Cli, HelpOnEverySubcommand) {
+  for (const char* c : {"info", "convert", "positions", "config show", "compile", "track"}) {
+    std::string out;
+    EXPECT_EQ(RunCommand(Cli() + " " + c + " --help", &out), 0) << c;
+    EXPECT_NE(out.find("Usage"), std::string::npos) << c << ": " << out;
+  }
+  std::string out;
+  EXPECT_EQ(RunCommand(Cli() + " --version", &out), 0);
+  EXPECT_EQ(RunCommand(Cli() + " frobnicate", &out), 2);
+}
+
+TEST(Cli, MalformedBvhGivesLocationExitTwoAndNoOutput) {
+  charsim::testing::TempDir dir;
+  charsim::testing::WriteText(dir.file("bad.bvh"), "HIERARCHY\nROOT a\n{\n  OFFSET 0 0\n}\n");
+  std::string out;
+  EXPECT_EQ(RunCommand(Cli() + " convert " + dir.file("bad.bvh") + " " + dir.file("out.bvh"), &out), 2);
+  EXPECT_EQ(out, "charsim: error: " + dir.file("bad.bvh") + ":4: expected 3 numbers after OFFSET, got 2\n");
+  EXPECT_FALSE(std::filesystem::exists(dir.file("out.bvh")));
+  EXPECT_EQ(RunCommand(Cli() + " track " + dir.file("bad.bvh") + " -o " + dir.file("t.bvh") + " --report " + dir.file("r.json"), &out), 2);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("t.bvh")));
+  EXPECT_FALSE(std::filesystem::exists(dir.file("r.json")));
+  EXPECT_EQ(RunCommand(Cli() + " info " + dir.file("missing.bvh"), &out), 2);
+  EXPECT_NE(out.find("missing.bvh: cannot open file"), std::string::npos) << out;
+}
+
+TEST(Cli, BadConfigFailsBeforeAnyOutput) {
+  charsim::testing::TempDir dir;
+  std::string out;
+  EXPECT_EQ(RunCommand(Cli() + " track --set control.kp_scal=2 -o " + dir.file("t.bvh") + " --report " + dir.file("r.json"), &out), 2);
+  EXPECT_EQ(out, "charsim: error: --set control.kp_scal: unknown key 'control.kp_scal' (did you mean 'control.kp_scale'?)\n");
+  EXPECT_FALSE(std::filesystem::exists(dir.file("r.json")));
+  charsim::testing::WriteText(dir.file("c.yaml"), "mass: 70\nroles:\n  thigh: {strength: -5}\n");
+  EXPECT_EQ(RunCommand(Cli() + " compile configs/motions/stand.yaml --character " + dir.file("c.yaml"), &out), 2);
+  EXPECT_NE(out.find("expected a positive character.roles.thigh.strength, got -5"), std::string::npos) << out;
+}
+
+TEST(Cli, ConvertInfoPositionsAndRefusingToOverwriteTheInput) {
+  charsim::testing::TempDir dir;
+  std::string out;
+  ASSERT_EQ(RunCommand(Cli() + " convert configs/motions/wave.yaml " + dir.file("wave.bvh"), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " info --json " + dir.file("wave.bvh"), &out), 0) << out;
+  EXPECT_NE(out.find("\"frames\": 121"), std::string::npos) << out;
+  EXPECT_NE(out.find("\"unit\": \"m\""), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Cli() + " convert " + dir.file("wave.bvh") + " " + dir.file("wave60.bvh") + " --fps 60 --rotation-order XYZ", &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " info --json " + dir.file("wave60.bvh"), &out), 0);
+  EXPECT_NE(out.find("\"frames\": 241"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Cli() + " positions " + dir.file("wave.bvh") + " -o " + dir.file("p.csv"), &out), 0) << out;
+  const std::string csv = charsim::testing::ReadText(dir.file("p.csv"));
+  EXPECT_EQ(csv.substr(0, csv.find('\n')), "frame,time,joint,x,y,z");
+  EXPECT_NE(csv.find("0,0.000000,Hips,0.000000,0.950000,0.000000"), std::string::npos);
+  EXPECT_EQ(RunCommand(Cli() + " convert " + dir.file("wave.bvh") + " " + dir.file("wave.bvh"), &out), 2);
+  EXPECT_NE(out.find("refusing to overwrite the input file"), std::string::npos);
+}
+
+TEST(Cli, TrackWritesBvhReportAndFramesAndIsDeterministic) {
+  charsim::testing::TempDir dir;
+  std::string out;
+  for (const char* name : {"a", "b"}) {
+    const std::string base = dir.file(name);
+    ASSERT_EQ(RunCommand(Cli() + " track configs/motions/stand.yaml --quiet -o " + base + ".bvh --report " + base + ".json --frames-csv " + base + ".csv", &out), 0)
+        << out;
+  }
+  EXPECT_EQ(charsim::testing::ReadText(dir.file("a.bvh")), charsim::testing::ReadText(dir.file("b.bvh")));
+  EXPECT_EQ(charsim::testing::ReadText(dir.file("a.csv")), charsim::testing::ReadText(dir.file("b.csv")));
+  const std::string report = charsim::testing::ReadText(dir.file("a.json"));
+  EXPECT_NE(report.find("\"success\": true"), std::string::npos);
+  // No temporary files are left behind.
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+  EXPECT_EQ(files, 6);
+}
+
+}  // namespace
+}  // namespace charsim

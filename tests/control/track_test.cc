@@ -1,0 +1,99 @@
+// The track job: keyframed motions tracked unassisted, honest falls, assistance accounting,
+// determinism, the report's keys.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "control/tracker.h"
+#include "model/bvh.h"
+#include "model/config.h"
+#include "model/keyframe_io.h"
+#include "tests/test_support.h"
+
+namespace charsim::control {
+namespace {
+
+TrackResult TrackWith(const std::string& motion, const std::vector<std::string>& sets = {}) {
+  const model::Clip clip = model::ReadMotionFile(motion);
+  YAML::Node config = DefaultConfig();
+  for (const auto& s : sets) SetConfigValue(config, s);
+  return Track(clip, config);
+}
+
+TEST(Track, StandSquatAndWaveSucceedUnassisted) {
+  for (const char* m : {"stand", "squat", "wave"}) {
+    const TrackResult r = TrackWith(std::string("configs/motions/") + m + ".yaml");
+    EXPECT_TRUE(r.report["success"].get<bool>()) << m << ": " << r.report.dump();
+    EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.05) << m;
+    EXPECT_EQ(r.report["assist_impulse_Ns"].get<double>(), 0.0) << m;
+    EXPECT_LE(r.report["max_torque_ratio"].get<double>(), 1.0) << m;
+    EXPECT_EQ(r.motion.num_frames(), r.report["frames"].get<int>());
+  }
+}
+
+TEST(Track, UnassistedWalkReportsItsFallHonestly) {
+  const TrackResult r = TrackWith("configs/motions/walk.yaml");
+  // Plain stable PD cannot balance a walk; the report must say so, with no hidden forces.
+  EXPECT_TRUE(r.report["fell"].get<bool>());
+  EXPECT_FALSE(r.report["success"].get<bool>());
+  EXPECT_GT(r.report["fall_time_s"].get<double>(), 0.0);
+  EXPECT_EQ(r.report["assist_impulse_Ns"].get<double>(), 0.0);
+  // The clip still runs to its end and records every frame (no --stop-on-fall).
+  EXPECT_EQ(r.motion.num_frames(), 151);
+}
+
+TEST(Track, AssistanceIsReportedAndKeepsTheWalkUp) {
+  const TrackResult r = TrackWith("configs/motions/walk.yaml", {"control.assist.enabled=true"});
+  EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump();
+  EXPECT_GT(r.report["assist_impulse_Ns"].get<double>(), 1.0);
+}
+
+TEST(Track, StopOnFallEndsTheRunEarly) {
+  const TrackResult r = TrackWith("configs/motions/walk.yaml", {"output.stop_on_fall=true"});
+  EXPECT_TRUE(r.report["fell"].get<bool>());
+  EXPECT_LT(r.report["simulated_s"].get<double>(), 5.0);
+}
+
+TEST(Track, SameInputsGiveByteIdenticalBvh) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/squat.yaml");
+  std::string bytes[2];
+  for (std::string& b : bytes) {
+    const TrackResult r = Track(clip, DefaultConfig());
+    std::ostringstream out;
+    model::WriteBvh(out, clip.skeleton, clip.layout, r.motion);
+    b = out.str();
+  }
+  EXPECT_EQ(bytes[0], bytes[1]);
+  EXPECT_GT(bytes[0].size(), 1000u);
+}
+
+TEST(Track, ReportHasEveryDocumentedKey) {
+  const TrackResult r = TrackWith("configs/motions/stand.yaml");
+  for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
+                        "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
+                        "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version"}) {
+    EXPECT_TRUE(r.report.contains(k)) << k;
+  }
+  EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
+  EXPECT_EQ(r.report["sim_steps"].get<long>(), 1800);
+  EXPECT_TRUE(r.report["fall_time_s"].is_null());
+  EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
+}
+
+TEST(Track, PlainPdAtTheSameGainsIsTracked) {
+  // Explicit PD at DeepMimic's gains and 600 Hz loses a standing balance that stable PD keeps;
+  // the report shows it (no crash, no divergence, a fall).
+  const TrackResult r = TrackWith("configs/motions/stand.yaml", {"control.tracker=pd"});
+  EXPECT_EQ(r.report["status"], "ok");
+  EXPECT_EQ(r.report["tracker"], "pd");
+}
+
+TEST(Track, AssistedCmuWalkTracksTheMotion) {
+  CHARSIM_REQUIRE_SHARED();
+  const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});
+  EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump();
+  EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.03);
+}
+
+}  // namespace
+}  // namespace charsim::control

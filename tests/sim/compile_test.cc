@@ -1,0 +1,277 @@
+// Compiling skeletons to MuJoCo: our kinematics against MuJoCo's, config values in the model,
+// posture <-> qpos round trips, a standing smoke test, malformed character configs.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "model/bvh.h"
+#include "model/config.h"
+#include "model/error.h"
+#include "model/keyframe_io.h"
+#include "model/kinematics.h"
+#include "model/yaml_util.h"
+#include "sim/compile.h"
+#include "tests/test_support.h"
+
+namespace charsim::sim {
+namespace {
+
+using charsim::testing::NearVector;
+using charsim::testing::SameRotation;
+
+CharacterConfig DefaultCharacter(const std::string& overlay = "") {
+  YAML::Node config = DefaultConfig();
+  if (!overlay.empty()) MergeConfig(config["character"], ParseYaml(overlay, "test.yaml"), "test.yaml", "character");
+  return ReadCharacterConfig(config["character"], "test.yaml");
+}
+
+PhysicsOptions DefaultPhysics() { return ReadPhysicsOptions(DefaultConfig()["sim"]); }
+
+// Checks that MuJoCo's body frames after mj_kinematics equal our forward kinematics (mapped to
+// the world) for `posture`, to `tol` metres, and that qpos -> posture -> qpos is stable.
+void ExpectSameKinematics(const CompiledModel& c, const model::Posture& posture_in, double tol) {
+  // Simulated bones are rigid: translation channels below the simulated root are not simulated,
+  // so compare against the posture with rest offsets there.
+  model::Posture posture = posture_in;
+  if (!posture.joint_translations.empty()) {
+    for (int j = 0; j < c.skeleton().num_joints(); ++j) {
+      if (j + 1 != c.sim_root() && c.segments()[j + 1].body >= 0) posture.joint_translations[j] = c.skeleton().joints()[j].parent_attachment;
+    }
+  }
+  const mjModel* m = c.model();
+  MjDataPtr d(mj_makeData(m));
+  c.PostureToQpos(posture, nullptr, d->qpos);
+  mj_kinematics(m, d.get());
+  model::SkeletonPose pose;
+  model::ForwardKinematics(c.skeleton(), posture, &pose);
+  const Eigen::Quaterniond q_WF(c.R_WF());
+  for (int s = 0; s < c.skeleton().num_segments(); ++s) {
+    const int b = c.segments()[s].body;
+    if (b < 0) continue;
+    const bool exact = s == c.sim_root() || c.joints()[s - 1].type == DofType::kHinge3 || c.joints()[s - 1].type == DofType::kBall;
+    // Hinge and fixed joints drop rotation components; compare only fully mapped chains.
+    bool chain_exact = exact;
+    for (int a = s; a != c.sim_root() && a > 0; a = c.skeleton().parent_of(model::SegmentIndex(a)).value()) {
+      const DofType t = c.joints()[a - 1].type;
+      chain_exact &= (t == DofType::kHinge3 || t == DofType::kBall);
+    }
+    if (!chain_exact) continue;
+    EXPECT_TRUE(NearVector(Eigen::Vector3d(d->xpos + 3 * b), c.ToWorld(pose.segment_positions[s]), tol)) << c.skeleton().segments()[s].name;
+    const Eigen::Quaterniond xq(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
+    EXPECT_TRUE(SameRotation(xq, q_WF * pose.segment_orientations[s] * q_WF.conjugate(), 1e-9)) << c.skeleton().segments()[s].name;
+  }
+}
+
+TEST(Compile, DefaultHumanMatchesOurKinematicsForRandomPostures) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  // All 3-DoF joints as hinge3 or ball: every body frame is exact.
+  for (const char* dof : {"hinge3", "ball"}) {
+    const CharacterConfig ch = DefaultCharacter(std::string("joints: {'*': {dof: ") + dof + "}}");
+    const CompiledModel c = Compile(clip.skeleton, clip.units, ch, DefaultPhysics(), &clip.motion);
+    std::mt19937_64 rng(7);
+    for (int i = 0; i < 20; ++i) ExpectSameKinematics(c, charsim::testing::RandomPosture(clip.skeleton, rng, 0.5), 1e-9);
+  }
+}
+
+TEST(Compile, EveryTrainClipCompilesAndMatchesOurKinematics) {
+  CHARSIM_REQUIRE_SHARED();
+  for (const std::string& path : charsim::testing::TrainClips()) {
+    SCOPED_TRACE(path);
+    const model::Clip clip = model::ReadBvhFile(path);
+    const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+    EXPECT_NEAR(c.total_mass(), 70.0, 1e-6);
+    EXPECT_GT(c.num_actuators(), 10);
+    std::mt19937_64 rng(11);
+    for (int i = 0; i < 5; ++i) ExpectSameKinematics(c, charsim::testing::RandomPosture(clip.skeleton, rng, 0.6), 1e-9);
+    // The clip's own frames too.
+    for (int f = 0; f < clip.motion.num_frames(); f += std::max(1, clip.motion.num_frames() / 5)) {
+      ExpectSameKinematics(c, clip.motion.frames[f], 1e-9);
+    }
+  }
+}
+
+TEST(Compile, PostureQposRoundTripIsExactForRepresentableRotations) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/squat.yaml");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter("joints: {'Left*': {dof: ball}}"), DefaultPhysics(), &clip.motion);
+  std::mt19937_64 rng(3);
+  std::vector<double> qpos(c.model()->nq), qpos2(c.model()->nq);
+  for (int i = 0; i < 50; ++i) {
+    const model::Posture p = charsim::testing::RandomPosture(clip.skeleton, rng, 1.2);
+    c.PostureToQpos(p, nullptr, qpos.data());
+    model::Posture back;
+    c.QposToPosture(qpos.data(), p, &back);
+    EXPECT_TRUE(NearVector(back.root_position, p.root_position, 1e-9));
+    EXPECT_TRUE(SameRotation(back.root_orientation, p.root_orientation, 1e-9));
+    for (int j = 0; j < clip.skeleton.num_joints(); ++j) {
+      if (c.joints()[j].type == DofType::kFixed) continue;
+      EXPECT_TRUE(SameRotation(back.joint_rotations[j], p.joint_rotations[j], 1e-9)) << clip.skeleton.joints()[j].name;
+    }
+    c.PostureToQpos(back, qpos.data(), qpos2.data());
+    for (size_t k = 0; k < qpos.size(); ++k) EXPECT_NEAR(qpos[k] * (k >= 3 && k < 7 ? 1 : 1), qpos2[k], 1e-9) << k;
+  }
+}
+
+TEST(Compile, LimitsStrengthAndMassFollowTheConfig) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CharacterConfig ch = DefaultCharacter(R"(
+mass: 80
+strength_scale: 2
+joints:
+  LeftUpLeg: {limits: [[-10, 20], [-30, 40], [-50, 60]], strength: [11, 22, 33]}
+  RightForeArm: {dof: fixed}
+)");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, ch, DefaultPhysics(), &clip.motion);
+  const mjModel* m = c.model();
+  EXPECT_NEAR(c.total_mass(), 80.0, 1e-6);
+  double body_mass = 0;
+  for (int b = 1; b < m->nbody; ++b) body_mass += m->body_mass[b];
+  EXPECT_NEAR(body_mass, 80.0, 1e-6);
+  const int j = clip.skeleton.FindJoint("LeftUpLeg").value();
+  const JointDofs& d = c.joints()[j];
+  ASSERT_EQ(d.type, DofType::kHinge3);
+  const double lo[3] = {-10, -30, -50}, hi[3] = {20, 40, 60}, st[3] = {22, 44, 66};
+  for (int k = 0; k < 3; ++k) {
+    const int jid = m->dof_jntid[d.dof_adr + k];
+    EXPECT_NEAR(m->jnt_range[2 * jid], lo[k] * M_PI / 180, 1e-9);
+    EXPECT_NEAR(m->jnt_range[2 * jid + 1], hi[k] * M_PI / 180, 1e-9);
+    EXPECT_EQ(m->jnt_limited[jid], 1);
+    const int a = d.actuator_adr + k;
+    EXPECT_NEAR(m->actuator_ctrlrange[2 * a + 1], st[k], 1e-9);  // strength x strength_scale
+    EXPECT_NEAR(m->actuator_ctrlrange[2 * a], -st[k], 1e-9);
+    EXPECT_EQ(m->actuator_ctrllimited[a], 1);
+    EXPECT_EQ(m->actuator_gear[6 * a], 1.0);
+  }
+  EXPECT_EQ(c.joints()[clip.skeleton.FindJoint("RightForeArm").value()].type, DofType::kFixed);
+  // The skeleton's own strength (knee 233 N·m) is scaled by strength_scale only.
+  const JointDofs& knee = c.joints()[clip.skeleton.FindJoint("LeftLeg").value()];
+  EXPECT_EQ(knee.type, DofType::kHinge);
+  EXPECT_NEAR(m->actuator_ctrlrange[2 * knee.actuator_adr + 1], 466, 1e-9);
+}
+
+TEST(Compile, RolesFromCommonNamingConventions) {
+  struct Case {
+    const char* name;
+    Role role;
+    int side;
+  } cases[] = {
+      {"Hips", Role::kPelvis, 0}, {"LHipJoint", Role::kPelvis, 1}, {"LeftUpLeg", Role::kThigh, 1}, {"RightLeg", Role::kShin, -1},
+      {"LeftFoot", Role::kFoot, 1}, {"RightToeBase", Role::kToe, -1}, {"LowerBack", Role::kSpine, 0}, {"Spine1", Role::kChest, 0},
+      {"Neck1", Role::kNeck, 0}, {"Head", Role::kHead, 0}, {"LeftShoulder", Role::kClavicle, 1}, {"RightArm", Role::kUpperArm, -1},
+      {"LeftForeArm", Role::kForearm, 1}, {"RightHand", Role::kHand, -1}, {"LThumb", Role::kFinger, 1}, {"mixamorig:LeftHandIndex1", Role::kFinger, 1},
+      {"mixamorig:RightUpLeg", Role::kThigh, -1}, {"UpperArm_L", Role::kUpperArm, 1}, {"LowerLeg_R", Role::kShin, -1}, {"Toes_L", Role::kToe, 1},
+      {"Character1_LeftUpLeg", Role::kThigh, 1}, {"LeftHip", Role::kThigh, 1}, {"RightKnee", Role::kShin, -1}, {"lhip", Role::kThigh, 1},
+      {"rknee", Role::kShin, -1}, {"lefttoebase", Role::kToe, 1}, {"Chest2", Role::kChest, 0}, {"l_elbow", Role::kForearm, 1},
+  };
+  for (const Case& k : cases) {
+    const auto g = RoleFromName(k.name);
+    ASSERT_TRUE(g.has_value()) << k.name;
+    EXPECT_EQ(g->role, k.role) << k.name << " got " << RoleName(g->role);
+    EXPECT_EQ(g->side, k.side) << k.name;
+  }
+  EXPECT_FALSE(RoleFromName("joint_Root").has_value());
+}
+
+TEST(Compile, RestPoseHeldByPdComesToRestUpright) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  const mjModel* m = c.model();
+  MjDataPtr d(mj_makeData(m));
+  model::Posture rest = clip.motion.frames.front();
+  c.PostureToQpos(rest, nullptr, d->qpos);
+  std::vector<double> target(d->qpos, d->qpos + m->nq);
+  d->qpos[2] += 0.02;  // dropped from 2 cm
+  // A plain PD on every actuated hinge (no root force), 2 s; gains follow each joint's strength
+  // so that explicit PD stays stable on light segments.
+  for (int step = 0; step < 1200; ++step) {
+    for (size_t j = 0; j < c.joints().size(); ++j) {
+      const JointDofs& jd = c.joints()[j];
+      if (jd.type != DofType::kHinge3 && jd.type != DofType::kHinge) continue;
+      for (int k = 0; k < jd.count; ++k) {
+        const double e = target[jd.qpos_adr + k] - d->qpos[jd.qpos_adr + k];
+        const double kp = 8.0 * jd.strength[k], kd = 0.04 * jd.strength[k];
+        d->ctrl[jd.actuator_adr + k] = std::clamp(kp * e - kd * d->qvel[jd.dof_adr + k], -jd.strength[k], jd.strength[k]);
+      }
+    }
+    mj_step(m, d.get());
+  }
+  // Upright: root height within 5 cm of the start, trunk axis within 10 degrees of vertical, at rest.
+  EXPECT_NEAR(d->qpos[2], target[2], 0.05);
+  const Eigen::Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]);
+  const Eigen::Quaterniond q0(target[3], target[4], target[5], target[6]);
+  EXPECT_LT(model::AngleBetween(q, q0), 10 * M_PI / 180);
+  double speed = 0;
+  for (int k = 0; k < m->nv; ++k) speed = std::max(speed, std::abs(d->qvel[k]));
+  EXPECT_LT(speed, 0.2);
+}
+
+TEST(Compile, StaticFileRootIsNotSimulated) {
+  // A ground frame that never moves, with a moving child carrying 6 channels (Bandai-style).
+  const std::string bvh = R"(HIERARCHY
+ROOT ground
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Hips
+  {
+    OFFSET 0 90 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    JOINT LeftUpLeg
+    {
+      OFFSET 10 0 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftLeg
+      {
+        OFFSET 0 -45 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 -45 0
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0
+0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0
+0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "static_root.bvh");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  EXPECT_EQ(c.sim_root(), 1);
+  EXPECT_EQ(c.segments()[0].body, -1);
+  for (const auto& f : clip.motion.frames) ExpectSameKinematics(c, f, 1e-9);
+  std::vector<double> qpos(c.model()->nq);
+  c.PostureToQpos(clip.motion.frames[2], nullptr, qpos.data());
+  model::Posture back;
+  c.QposToPosture(qpos.data(), clip.motion.frames[0], &back);
+  EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
+}
+
+TEST(Compile, MalformedCharacterConfigsAreReported) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  auto error_of = [&](const std::string& overlay) -> std::string {
+    try {
+      const CharacterConfig ch = DefaultCharacter(overlay);
+      (void)Compile(clip.skeleton, clip.units, ch, DefaultPhysics(), &clip.motion);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(error_of("mass: -3"), "test.yaml:1: expected a positive character.mass, got -3");
+  EXPECT_EQ(error_of("masss: 70"), "test.yaml:1: unknown key 'character.masss' (did you mean 'character.mass'?)");
+  EXPECT_EQ(error_of("roles: {thig: {strength: 10}}"), "test.yaml:1: unknown key 'character.roles.thig' (did you mean 'character.roles.thigh'?)");
+  EXPECT_EQ(error_of("roles: {thigh: {strength: 0}}"), "test.yaml:1: expected a positive character.roles.thigh.strength, got 0");
+  EXPECT_EQ(error_of("joints: {LeftKnee: {dof: hinge}}"), "test.yaml:1: character.joints: 'LeftKnee' names no joint of this skeleton (did you mean 'LeftLeg'?)");
+  EXPECT_EQ(error_of("joints: {LeftLeg: {limits: [[30, 10]]}}"), "test.yaml:1: expected lower <= upper limit, got [30, 10]");
+  EXPECT_EQ(error_of("joints: {LeftLeg: {dof: hings}}"), "test.yaml:1: expected dof hinge3, ball, hinge or fixed, got 'hings'");
+  EXPECT_EQ(error_of("mass: heavy"), "test.yaml:1: expected a number for 'character.mass', got 'heavy'");
+}
+
+}  // namespace
+}  // namespace charsim::sim
