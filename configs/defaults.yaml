@@ -38,10 +38,10 @@ control:
     enabled: false
     max_force: 1500          # N
     max_torque: 500          # N·m
-    kp_position: 5000        # N/m
-    kd_position: 500         # N·s/m
-    kp_rotation: 1500        # N·m/rad
-    kd_rotation: 150         # N·m·s/rad
+    kp_position: 100000      # N/m
+    kd_position: 10000       # N·s/m
+    kp_rotation: 20000       # N·m/rad
+    kd_rotation: 2000        # N·m·s/rad
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high
@@ -50,6 +50,8 @@ fall:                        # see DESIGN.md: the metric `success`
 output:
   fps: 0                     # Hz of the written BVH; 0: the input's frame rate
   stop_on_fall: false        # end the run at the first fall
+  skip_leading_jump: true    # a pose jump in the first 3 frames (a T-pose frame): simulate from after
+                             # it and write the skipped frames unchanged
 
 character:
   mass: 70                   # kg, total body mass

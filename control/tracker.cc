@@ -18,6 +18,30 @@ namespace {
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
 
+// A contact is kept by the reference when the reference's geom is this close to the ground (m).
+constexpr double kHoldHeight = 0.03;
+
+// Number of leading frames to skip: frames before a pose jump at the very start that is more than
+// ten times the clip's typical frame-to-frame change and over 20 degrees (at most 3 frames).
+int LeadingJumpFrames(const model::Clip& clip) {
+  const auto& f = clip.motion.frames;
+  if (clip.keyframes || f.size() < 20) return 0;
+  auto change = [&](size_t a) {
+    double worst = 0;
+    for (size_t j = 0; j < f[a].joint_rotations.size(); ++j) worst = std::max(worst, model::AngleBetween(f[a].joint_rotations[j], f[a + 1].joint_rotations[j]));
+    return std::max(worst, model::AngleBetween(f[a].root_orientation, f[a + 1].root_orientation));
+  };
+  std::vector<double> typical;
+  for (size_t a = 3; a < std::min<size_t>(f.size() - 1, 200); ++a) typical.push_back(change(a));
+  std::nth_element(typical.begin(), typical.begin() + typical.size() / 2, typical.end());
+  const double median = typical[typical.size() / 2];
+  for (int k = 0; k < 3; ++k) {
+    const double c = change(k);
+    if (c > 20.0 * M_PI / 180.0 && c > 10.0 * median) return k + 1;
+  }
+  return 0;
+}
+
 Vector3d ClampNorm(const Vector3d& v, double max) {
   const double n = v.norm();
   return n > max ? Vector3d(v * (max / n)) : v;
@@ -103,6 +127,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config) {
   c.output_fps = ReadDouble(config["output"]["fps"], f, "output.fps");
   if (c.output_fps < 0) throw InputError(f, 0, "expected output.fps >= 0");
   c.stop_on_fall = ReadBool(config["output"]["stop_on_fall"], f, "output.stop_on_fall");
+  c.skip_leading_jump = ReadBool(config["output"]["skip_leading_jump"], f, "output.skip_leading_jump");
   const double seed = ReadDouble(config["seed"], f, "seed");
   if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
   c.seed = static_cast<uint64_t>(seed);
@@ -134,7 +159,11 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   const double dt = m->opt.timestep;
   const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * dt))));
   const double control_dt = control_every * dt;
-  const double duration = clip.duration();
+  // A leading pose jump (CMU's cgspeed files start with a T-pose frame) would start the body with
+  // absurd velocities: simulation starts after it, and the skipped frames are written as they are.
+  const int start_frame = tc.skip_leading_jump ? LeadingJumpFrames(clip) : 0;
+  const double t0 = start_frame * clip.motion.frame_time;
+  const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
   const double fd_h = std::min(clip.motion.frame_time, 1.0 / 120.0);  // reference velocity step
 
@@ -157,15 +186,24 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       dof_ball[dof] = jd.type == sim::DofType::kBall;
     }
   }
-  const int root_body = compiled.segments()[compiled.sim_root()].body;
+  // Root assistance acts through the same (stable) PD on the free joint's six DoFs, as a
+  // generalized force: explicit wrenches on a light root body oscillate at useful gains.
+  if (tc.assist.enabled) {
+    for (int k = 0; k < 3; ++k) {
+      kp[k] = tc.assist.kp_position;
+      kd[k] = tc.assist.kd_position;
+      kp[3 + k] = tc.assist.kp_rotation;
+      kd[3 + k] = tc.assist.kd_rotation;
+    }
+  }
 
   // Reference sampling into qpos targets (continuous hinge3 branches via the previous target).
   model::Posture ref_posture, ref_next;
   std::vector<double> q_ref(nq), q_ref_next(nq), v_ref(nv);
   auto sample_reference = [&](double t, bool first) {
-    clip.Sample(t, &ref_posture);
+    clip.Sample(t0 + t, &ref_posture);
     compiled.PostureToQpos(ref_posture, first ? nullptr : q_ref.data(), q_ref.data());
-    clip.Sample(t + fd_h, &ref_next);
+    clip.Sample(t0 + t + fd_h, &ref_next);
     compiled.PostureToQpos(ref_next, q_ref.data(), q_ref_next.data());
     mj_differentiatePos(m, v_ref.data(), fd_h, q_ref.data(), q_ref_next.data());
   };
@@ -181,7 +219,12 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   const long n_out = static_cast<long>(std::floor(duration / out_dt + 1e-9)) + 1;
   TrackResult result;
   result.motion.frame_time = out_dt;
-  result.motion.frames.reserve(n_out);
+  result.motion.frames.reserve(n_out + start_frame);
+  for (long k = 0; k * out_dt < t0 - 1e-9; ++k) {
+    model::Posture p;
+    clip.Sample(k * out_dt, &p);
+    result.motion.frames.push_back(p);
+  }
   model::SkeletonPose sim_pose, ref_pose;
   model::Posture sim_posture, ref_at_record;
   std::vector<int> measured;  // segments compared by mpjpe: the simulated ones
@@ -202,6 +245,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   double fall_time = -1;
   double assist_impulse = 0, max_ratio = 0, max_penetration = 0;
   long saturated = 0, actuator_samples = 0;
+  std::vector<long> saturated_per_actuator(nu, 0);
   std::vector<bool> is_foot(m->nbody, false);
   for (const auto& s : compiled.segments()) {
     if (s.body >= 0 && (s.role == sim::Role::kFoot || s.role == sim::Role::kToe)) is_foot[s.body] = true;
@@ -212,12 +256,12 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   int ground_geom = mj_name2id(m, mjOBJ_GEOM, "ground");
   std::string status = "ok";
   double diverged_time = -1;
-  Vector3d force_w = Vector3d::Zero(), torque_w = Vector3d::Zero();
+  Vector3d force_w = Vector3d::Zero();
   long steps_done = 0;
   long next_record = 0;
 
   auto record = [&](double t) {
-    clip.Sample(t, &ref_at_record);
+    clip.Sample(t0 + t, &ref_at_record);
     compiled.QposToPosture(d->qpos, ref_at_record, &sim_posture);
     model::ForwardKinematics(compiled.skeleton(), sim_posture, &sim_pose);
     model::ForwardKinematics(compiled.skeleton(), ref_at_record, &ref_pose);
@@ -251,12 +295,23 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
     mj_step1(m, d);
     if (i % control_every == 0) {
       sample_reference(t, false);
+      // Reference geometry: which contacts the reference keeps, and the fall test.
+      std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
+      mj_kinematics(m, ref_data.get());
       // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
       for (int dof = 0; dof < nv; ++dof) {
         perr[dof] = 0;
         if (dof_qpos[dof] < 0) continue;
         if (!dof_ball[dof]) {
           perr[dof] = d->qpos[dof_qpos[dof]] - q_ref[dof_qpos[dof]];
+        }
+      }
+      if (tc.assist.enabled) {
+        const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
+        const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame, as qvel[3:6]
+        for (int k = 0; k < 3; ++k) {
+          perr[k] = d->qpos[k] - q_ref[k];
+          perr[3 + k] = e[k];
         }
       }
       for (int dof = 0; dof < nv; ++dof) {
@@ -271,7 +326,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         for (int dof = 0; dof < nv; ++dof) tau[dof] = -kp[dof] * perr[dof] - kd[dof] * (d->qvel[dof] - v_ref[dof]);
       } else {
         // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
-        // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry no gains.
+        // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
         mj_fullM(m, M.data(), d->qM);  // row-major nv x nv; M is symmetric, so the layout does not matter
         A = M;
         for (int dof = 0; dof < nv; ++dof) {
@@ -287,6 +342,10 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
           for (int row = 0; row < d->nefc; ++row) {
             const int type = d->efc_type[row];
             if (type != mjCNSTR_CONTACT_FRICTIONLESS && type != mjCNSTR_CONTACT_PYRAMIDAL && type != mjCNSTR_CONTACT_ELLIPTIC) continue;
+            // Only contacts the reference keeps too: a foot about to swing must be free to lift.
+            const mjContact& con = d->contact[d->efc_id[row]];
+            const int body_geom = con.geom1 == ground_geom ? con.geom2 : con.geom1;
+            if (GeomLowest(m, ref_data.get(), body_geom) > kHoldHeight) continue;
             const Eigen::Map<const Eigen::VectorXd> jr(d->efc_J + static_cast<size_t>(row) * nv, nv);
             A.selfadjointView<Eigen::Lower>().rankUpdate(jr, mu);
           }
@@ -303,29 +362,23 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         const double s = strength[dof];
         const double want = tau[dof];
         const double applied = std::clamp(want, -s, s);
-        if (std::abs(want) > s) ++saturated;
+        if (std::abs(want) > s) {
+          ++saturated;
+          ++saturated_per_actuator[a];
+        }
         ++actuator_samples;
         max_ratio = std::max(max_ratio, std::abs(applied) / s);
         d->ctrl[a] = applied;
       }
-      // Root assistance: capped PD wrench towards the reference root, applied at the root body.
-      if (tc.assist.enabled && root_body >= 0) {
-        const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
-        const Vector3d v(d->qvel[0], d->qvel[1], d->qvel[2]), vr(v_ref[0], v_ref[1], v_ref[2]);
-        const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
-        const Vector3d w = q * Vector3d(d->qvel[3], d->qvel[4], d->qvel[5]);
-        const Vector3d wr = qr * Vector3d(v_ref[3], v_ref[4], v_ref[5]);
-        force_w = ClampNorm(tc.assist.kp_position * (pr - p) + tc.assist.kd_position * (vr - v), tc.assist.max_force);
-        torque_w = ClampNorm(tc.assist.kp_rotation * model::QuaternionToRotationVector(qr * q.conjugate()) + tc.assist.kd_rotation * (wr - w),
-                             tc.assist.max_torque);
+      // Root assistance: the PD's generalized force on the free joint, force and torque capped.
+      if (tc.assist.enabled) {
+        force_w = ClampNorm(Vector3d(tau[0], tau[1], tau[2]), tc.assist.max_force);
+        const Vector3d torque_local = ClampNorm(Vector3d(tau[3], tau[4], tau[5]), tc.assist.max_torque);
         for (int k = 0; k < 3; ++k) {
-          d->xfrc_applied[6 * root_body + k] = force_w[k];
-          d->xfrc_applied[6 * root_body + 3 + k] = torque_w[k];
+          d->qfrc_applied[k] = force_w[k];
+          d->qfrc_applied[3 + k] = torque_local[k];
         }
       }
-      // Reference geometry for the fall test.
-      std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
-      mj_kinematics(m, ref_data.get());
       const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
       if (!fell && (p - pr).norm() > tc.fall_root_drift) {
         fell = true;
@@ -385,6 +438,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   r["diverged_time_s"] = diverged_time >= 0 ? nlohmann::ordered_json(diverged_time) : nlohmann::ordered_json(nullptr);
   r["frames"] = result.motion.num_frames();
   r["duration_s"] = duration;
+  r["start_frame"] = start_frame;
   r["simulated_s"] = simulated;
   r["success"] = !fell && status == "ok" && next_record == n_out;
   r["fell"] = fell;
@@ -395,6 +449,19 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   r["max_torque_ratio"] = max_ratio;
   r["torque_saturation_fraction"] = actuator_samples ? static_cast<double>(saturated) / actuator_samples : 0.0;
   r["assist_impulse_Ns"] = assist_impulse;
+  {
+    // The actuators most often at their strength limit (name: fraction of control steps).
+    std::vector<int> order(nu);
+    for (int a = 0; a < nu; ++a) order[a] = a;
+    std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return saturated_per_actuator[x] > saturated_per_actuator[y]; });
+    nlohmann::ordered_json top = nlohmann::ordered_json::object();
+    const long control_steps = nu > 0 ? actuator_samples / nu : 0;
+    for (int k = 0; k < std::min(nu, 5); ++k) {
+      if (saturated_per_actuator[order[k]] == 0 || control_steps == 0) break;
+      top[mj_id2name(m, mjOBJ_ACTUATOR, order[k])] = static_cast<double>(saturated_per_actuator[order[k]]) / control_steps;
+    }
+    r["most_saturated"] = top;
+  }
   r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();

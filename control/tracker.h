@@ -26,8 +26,8 @@ struct Gains {
 struct AssistConfig {
   bool enabled = false;
   double max_force = 1500, max_torque = 500;        // N, N·m
-  double kp_position = 5000, kd_position = 500;     // N/m, N·s/m
-  double kp_rotation = 1500, kd_rotation = 150;     // N·m/rad, N·m·s/rad
+  double kp_position = 100000, kd_position = 10000;  // N/m, N·s/m
+  double kp_rotation = 20000, kd_rotation = 2000;    // N·m/rad, N·m·s/rad
 };
 
 // Everything a track job reads from the effective config.
@@ -45,6 +45,8 @@ struct TrackConfig {
   double fall_root_drift = 0.5;       // m
   double output_fps = 0;              // 0: the input's frame rate
   bool stop_on_fall = false;
+  // Start simulating after a pose jump in the first frames (a T-pose frame); see tracker.cc.
+  bool skip_leading_jump = true;
   uint64_t seed = 0;
 };
 

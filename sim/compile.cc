@@ -118,17 +118,19 @@ void CompiledModel::PostureToQpos(const model::Posture& posture, const double* h
     if (d.count == 0) continue;
     const Eigen::Quaterniond& r = posture.joint_rotations[j];
     double* out = qpos + d.qpos_adr;
+    // Without a hint, the angles nearest to the middle of the joint's range: a constant
+    // 180-degree rotation then lands inside [-190, 60], not at +180 outside it.
     if (d.type == DofType::kHinge3) {
-      const Eigen::Vector3d a = hint ? model::QuaternionToEulerNear(r, d.order, Eigen::Vector3d(hint[d.qpos_adr], hint[d.qpos_adr + 1], hint[d.qpos_adr + 2]))
-                                     : model::QuaternionToEuler(r, d.order);
+      const Eigen::Vector3d centre(0.5 * (d.lower[0] + d.upper[0]), 0.5 * (d.lower[1] + d.upper[1]), 0.5 * (d.lower[2] + d.upper[2]));
+      const Eigen::Vector3d a = model::QuaternionToEulerNear(
+          r, d.order, hint ? Eigen::Vector3d(hint[d.qpos_adr], hint[d.qpos_adr + 1], hint[d.qpos_adr + 2]) : centre);
       out[0] = a[0];
       out[1] = a[1];
       out[2] = a[2];
     } else if (d.type == DofType::kHinge) {
       const Eigen::Quaterniond rn = r.normalized();
       double angle = 2.0 * std::atan2(rn.vec().dot(d.axis_file), rn.w());
-      if (hint) angle = WrapNear(angle, hint[d.qpos_adr]);
-      else angle = WrapNear(angle, 0.0);
+      angle = WrapNear(angle, hint ? hint[d.qpos_adr] : 0.5 * (d.lower[0] + d.upper[0]));
       out[0] = angle;
     } else if (d.type == DofType::kBall) {
       Eigen::Quaterniond qb = (q_WF_ * r * q_WF_.conjugate()).normalized();
@@ -285,9 +287,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const JointOverride* ov_limits = nullptr;
     const JointOverride* ov_strength = nullptr;
     double damping = rp.damping, armature = rp.armature;
+    bool dof_given = false;
     for (const JointOverride& o : character.joints) {
       if (!GlobMatch(o.pattern, joint.name)) continue;
-      if (o.dof) type = *o.dof;
+      if (o.dof) {
+        type = *o.dof;
+        dof_given = true;
+      }
       if (!o.limits_deg.empty()) ov_limits = &o;
       if (!o.strength.empty()) ov_strength = &o;
       if (o.damping) damping = *o.damping;
@@ -325,8 +331,50 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         }
       }
     }
+    // The motion's own range per DoF (continuous Euler angles, twist for a hinge, rotation angle
+    // for a ball), from at most 2000 evenly spread frames.
+    std::array<double, 3> seen_lo{0, 0, 0}, seen_hi{0, 0, 0};
+    auto observe = [&](DofType as) {
+      seen_lo = {0, 0, 0};
+      seen_hi = {0, 0, 0};
+      if (!has_frames) return;
+      const int n = motion->num_frames();
+      const int stride = std::max(1, n / 2000);
+      Eigen::Vector3d prev = Eigen::Vector3d::Zero();
+      for (int f = 0; f < n; f += stride) {
+        const Eigen::Quaterniond& q = motion->frames[f].joint_rotations[j];
+        Eigen::Vector3d v = Eigen::Vector3d::Zero();
+        if (as == DofType::kHinge3) {
+          v = model::QuaternionToEulerNear(q, joint.euler_order, prev);
+        } else if (as == DofType::kHinge) {
+          const Eigen::Quaterniond qn = q.normalized();
+          v[0] = WrapNear(2.0 * std::atan2(qn.vec().dot(d.axis_file), qn.w()), prev[0]);
+        } else {
+          v[0] = model::AngleBetween(q, Eigen::Quaterniond::Identity());
+        }
+        prev = v;
+        for (int k = 0; k < 3; ++k) {
+          seen_lo[k] = std::min(seen_lo[k], v[k]);
+          seen_hi[k] = std::max(seen_hi[k], v[k]);
+        }
+      }
+    };
+    if (type == DofType::kHinge3 && !dof_given && has_frames) {
+      // Near gimbal lock (middle angle beyond 75 degrees) three hinges cannot follow the motion:
+      // such joints become ball joints unless the character names their DoF type.
+      observe(DofType::kHinge3);
+      if (std::max(-seen_lo[1], seen_hi[1]) > 75.0 * kDegToRad) {
+        type = DofType::kBall;
+        d.type = type;
+        d.count = 3;
+        d.auto_ball = true;
+      }
+    }
+    if (type != DofType::kFixed) observe(type);
     for (int k = 0; k < d.count; ++k) {
-      // Limits: character override, then the skeleton's own, then the role's symmetric default.
+      // Limits: character override, then the skeleton's own, then the role's symmetric default,
+      // widened to the motion's own range plus 10 degrees (limits the reference itself breaks
+      // would make it impossible to track).
       double lo = -rp.limit_deg * kDegToRad, hi = rp.limit_deg * kDegToRad;
       const int skel_k = (type == DofType::kHinge) ? 0 : k;
       if (joint.dof == d.count && joint.limits[skel_k].is_limited()) {
@@ -337,6 +385,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         const auto& l = ov_limits->limits_deg[std::min<size_t>(k, ov_limits->limits_deg.size() - 1)];
         lo = l[0] * kDegToRad;
         hi = l[1] * kDegToRad;
+      } else if (!(joint.dof == d.count && joint.limits[skel_k].is_limited())) {
+        const int axis = type == DofType::kBall ? 0 : k;
+        const double margin = 10.0 * kDegToRad;
+        if (seen_lo[axis] - margin < lo || seen_hi[axis] + margin > hi) d.widened = true;
+        lo = std::min(lo, seen_lo[axis] - margin);
+        hi = std::max(hi, seen_hi[axis] + margin);
+        if (type == DofType::kBall) hi = std::min(hi, kPi);
       }
       d.lower[k] = lo;
       d.upper[k] = hi;
@@ -486,8 +541,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         g.radius = std::min(radius, std::max(0.5 * len, 0.01 * size_scale));
       }
     } else {
+      // Nothing to span (a leaf, or all children at the origin as CMU's Hips): a sphere, of the
+      // role's radius for the pelvis so that the root keeps a sensible inertia.
       g.type = "sphere";
-      g.radius = std::min(radius, 0.03 * size_scale);
+      g.radius = info.role == Role::kPelvis ? radius : std::min(radius, 0.03 * size_scale);
     }
     if (info.role == Role::kToe || info.role == Role::kFinger) g.contact = false;
     geoms[s].push_back(g);
@@ -583,7 +640,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         if (d.type == DofType::kBall) {
           if (k == 0) {
             fmt::format_to(std::back_inserter(x), "{}  <joint name=\"{}\" type=\"ball\" range=\"0 {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn,
-                           std::max(std::abs(d.lower[0]), std::abs(d.upper[0])), d.damping, d.armature);
+                           std::min(kPi, std::max(std::abs(d.lower[0]), std::abs(d.upper[0]))), d.damping, d.armature);
           }
           const Eigen::Vector3d gear = Eigen::Vector3d::Unit(k);
           fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}_{}\" joint=\"{}\" gear=\"{} 0 0 0\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, k, jn,
@@ -686,7 +743,7 @@ std::string Summary(const CompiledModel& c) {
         n = 0;
       } else {
         const JointDofs& d = c.joints()[s - 1];
-        dof = DofTypeName(d.type);
+        dof = std::string(DofTypeName(d.type)) + (d.auto_ball ? "*" : "") + (d.widened ? "+" : "");
         n = d.count;
         for (int k = 0; k < d.count; ++k) {
           if (d.type == DofType::kBall) {
@@ -701,6 +758,7 @@ std::string Summary(const CompiledModel& c) {
     fmt::format_to(std::back_inserter(out), "{:<28} {:<10} {:>4} {:<8} {:>8.3f}  {:<7} {:>4}  {:<24} {}\n", sk.segments()[s].name, RoleName(info.role),
                    info.side > 0 ? "L" : info.side < 0 ? "R" : "-", info.shape, info.mass, dof, n, limits, strength);
   }
+  out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m\n", c.total_mass(),
                  c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift());
   return out;
