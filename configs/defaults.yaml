@@ -6,7 +6,8 @@
 seed: 0                     # seed of every random stream (the sampling tracker)
 
 sim:
-  timestep: 0.0016666666666666668   # s, physics step (1/600 s)
+  timestep: 0.00083333333333333339  # s, physics step (1/1200 s, as DeepMimic; faster than 1/600 s
+                                    # here because the contact solver converges in fewer iterations)
   integrator: euler          # euler | implicit
   iterations: 30             # constraint solver iterations
   gravity: -9.81             # m/s², along the world's up axis

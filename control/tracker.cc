@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 
-#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
 
@@ -134,7 +133,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config) {
   return c;
 }
 
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress) {
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress, TrackLog* log) {
   const auto wall_start = std::chrono::steady_clock::now();
   const TrackConfig tc = ReadTrackConfig(config);
   if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
@@ -154,6 +153,9 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   const mjModel* m = compiled.model();
   sim::MjDataPtr data(mj_makeData(m));
   sim::MjDataPtr ref_data(mj_makeData(m));
+  // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.
+  const auto loop_start = std::chrono::steady_clock::now();
+  const double compile_s = std::chrono::duration<double>(loop_start - wall_start).count();
   mjData* d = data.get();
   const int nq = m->nq, nv = m->nv, nu = m->nu;
   const double dt = m->opt.timestep;
@@ -198,14 +200,41 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   }
 
   // Reference sampling into qpos targets (continuous hinge3 branches via the previous target).
-  model::Posture ref_posture, ref_next;
-  std::vector<double> q_ref(nq), q_ref_next(nq), v_ref(nv);
+  // Velocities come from a grid of reference samples every fd_h seconds, v_k = (q_{k+1} - q_k) / fd_h
+  // at time (k + 1/2) fd_h, interpolated linearly: one extra sample per fd_h, not per control step.
+  model::Posture ref_posture, grid_posture;
+  std::vector<double> q_ref(nq), v_ref(nv);
+  std::vector<double> grid_q[3] = {std::vector<double>(nq), std::vector<double>(nq), std::vector<double>(nq)};
+  std::vector<double> grid_v[2] = {std::vector<double>(nv), std::vector<double>(nv)};
+  long grid_k = -1;  // grid_q holds samples k, k+1, k+2; grid_v holds v_k, v_{k+1}
+  auto grid_sample = [&](long k, const double* hint, double* out) {
+    clip.Sample(t0 + k * fd_h, &grid_posture);
+    compiled.PostureToQpos(grid_posture, hint, out);
+  };
+  auto reference_velocity = [&](double t) {
+    const long k = std::max(0L, static_cast<long>(std::floor(t / fd_h - 0.5)));
+    if (grid_k < 0 || k < grid_k || k > grid_k + 1) {
+      grid_sample(k, grid_k < 0 ? nullptr : grid_q[0].data(), grid_q[0].data());
+      grid_sample(k + 1, grid_q[0].data(), grid_q[1].data());
+      grid_sample(k + 2, grid_q[1].data(), grid_q[2].data());
+      mj_differentiatePos(m, grid_v[0].data(), fd_h, grid_q[0].data(), grid_q[1].data());
+      mj_differentiatePos(m, grid_v[1].data(), fd_h, grid_q[1].data(), grid_q[2].data());
+      grid_k = k;
+    } else if (k == grid_k + 1) {
+      std::swap(grid_q[0], grid_q[1]);
+      std::swap(grid_q[1], grid_q[2]);
+      grid_sample(k + 2, grid_q[1].data(), grid_q[2].data());
+      std::swap(grid_v[0], grid_v[1]);
+      mj_differentiatePos(m, grid_v[1].data(), fd_h, grid_q[1].data(), grid_q[2].data());
+      grid_k = k;
+    }
+    const double a = std::clamp(t / fd_h - 0.5 - grid_k, 0.0, 1.0);
+    for (int i = 0; i < nv; ++i) v_ref[i] = (1 - a) * grid_v[0][i] + a * grid_v[1][i];
+  };
   auto sample_reference = [&](double t, bool first) {
     clip.Sample(t0 + t, &ref_posture);
     compiled.PostureToQpos(ref_posture, first ? nullptr : q_ref.data(), q_ref.data());
-    clip.Sample(t0 + t + fd_h, &ref_next);
-    compiled.PostureToQpos(ref_next, q_ref.data(), q_ref_next.data());
-    mj_differentiatePos(m, v_ref.data(), fd_h, q_ref.data(), q_ref_next.data());
+    reference_velocity(t);
   };
 
   // Initial state: first frame, velocities by finite differences.
@@ -213,6 +242,13 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   std::copy(q_ref.begin(), q_ref.end(), d->qpos);
   std::copy(v_ref.begin(), v_ref.end(), d->qvel);
   mj_forward(m, d);
+  if (log) {
+    log->qpos0.assign(d->qpos, d->qpos + nq);
+    log->qvel0.assign(d->qvel, d->qvel + nv);
+    log->control_every = control_every;
+    log->ctrl.clear();
+    log->root_force.clear();
+  }
 
   // Recording.
   const double out_dt = tc.output_fps > 0 ? 1.0 / tc.output_fps : clip.motion.frame_time;
@@ -234,11 +270,14 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   double mpjpe_sum = 0, mpjpe_local_sum = 0, root_err_sum = 0;
   long frames_measured = 0;
 
-  // Work arrays for stable PD.
-  Eigen::MatrixXd M(nv, nv), A(nv, nv);
+  // Work arrays for stable PD (allocated once).
   Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(nv);
+  std::vector<double> qM_saved(m->nM), qLD_saved(m->nM), qLDiagInv_saved(nv);
   const double contact_penalty = tc.contact_aware ? 1e3 : 0.0;
+  const bool sparse_jacobian = mj_isSparse(m);
+  std::vector<double> jrow(nv, 0.0);
+  std::vector<int> row_nz;
+  row_nz.reserve(nv);
 
   // Metrics.
   bool fell = false;
@@ -258,6 +297,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   double diverged_time = -1;
   Vector3d force_w = Vector3d::Zero();
   long steps_done = 0;
+  double physics_s = 0;  // wall time inside mj_step1 and mj_step2
   long next_record = 0;
 
   auto record = [&](double t) {
@@ -292,12 +332,17 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       record(next_record * out_dt);
       ++next_record;
     }
+    auto tic = std::chrono::steady_clock::now();
     mj_step1(m, d);
+    physics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
     if (i % control_every == 0) {
       sample_reference(t, false);
-      // Reference geometry: which contacts the reference keeps, and the fall test.
-      std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
-      mj_kinematics(m, ref_data.get());
+      // Reference geometry (which contacts the reference keeps, the fall test), every 8th control
+      // step (75 Hz by default).
+      if ((i / control_every) % 8 == 0) {
+        std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
+        mj_kinematics(m, ref_data.get());
+      }
       // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
       for (int dof = 0; dof < nv; ++dof) {
         perr[dof] = 0;
@@ -327,32 +372,62 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       } else {
         // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
         // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
-        mj_fullM(m, M.data(), d->qM);  // row-major nv x nv; M is symmetric, so the layout does not matter
-        A = M;
+        // M + dt Kd (+ the contact penalty) keeps the sparsity of MuJoCo's tree-structured mass
+        // matrix, so it is factored by mj_factorM in place of qM and the original factor restored.
+        std::copy(d->qM, d->qM + m->nM, qM_saved.data());
+        std::copy(d->qLD, d->qLD + m->nM, qLD_saved.data());
+        std::copy(d->qLDiagInv, d->qLDiagInv + nv, qLDiagInv_saved.data());
+        double max_diag = 0;
         for (int dof = 0; dof < nv; ++dof) {
-          A(dof, dof) += dt * kd[dof];
+          max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
+          d->qM[m->dof_Madr[dof]] += dt * kd[dof];
           const double pe = perr[dof] + dt * d->qvel[dof];
           b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof];
         }
-        // Contact-aware: the contacts found by mj_step1 are taken as holding (a penalty on the
-        // contact points' acceleration), so a stance foot is not predicted to spin freely, which
-        // would cancel most of the ankle's stiffness.
+        // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
+        // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin
+        // freely, which would cancel most of the ankle's stiffness; a foot about to swing stays
+        // free to lift. J^T J of a body-ground contact lies on one chain of the tree, inside M's
+        // sparsity pattern.
         if (contact_penalty > 0) {
-          const double mu = contact_penalty * M.diagonal().maxCoeff();
+          const double mu = contact_penalty * max_diag;
+          int held_contact = -1;  // rows of one contact are consecutive
+          bool held = false;
           for (int row = 0; row < d->nefc; ++row) {
             const int type = d->efc_type[row];
             if (type != mjCNSTR_CONTACT_FRICTIONLESS && type != mjCNSTR_CONTACT_PYRAMIDAL && type != mjCNSTR_CONTACT_ELLIPTIC) continue;
-            // Only contacts the reference keeps too: a foot about to swing must be free to lift.
-            const mjContact& con = d->contact[d->efc_id[row]];
-            const int body_geom = con.geom1 == ground_geom ? con.geom2 : con.geom1;
-            if (GeomLowest(m, ref_data.get(), body_geom) > kHoldHeight) continue;
-            const Eigen::Map<const Eigen::VectorXd> jr(d->efc_J + static_cast<size_t>(row) * nv, nv);
-            A.selfadjointView<Eigen::Lower>().rankUpdate(jr, mu);
+            const int ci = d->efc_id[row];
+            if (ci != held_contact) {
+              const mjContact& con = d->contact[ci];
+              const int body_geom = con.geom1 == ground_geom ? con.geom2 : con.geom1;
+              held_contact = ci;
+              held = GeomLowest(m, ref_data.get(), body_geom) <= kHoldHeight;
+            }
+            if (!held) continue;
+            // The row, dense (MuJoCo stores it sparse for larger models).
+            if (sparse_jacobian) {
+              for (int k : row_nz) jrow[k] = 0.0;
+              row_nz.clear();
+              const int adr = d->efc_J_rowadr[row];
+              for (int k = 0; k < d->efc_J_rownnz[row]; ++k) {
+                jrow[d->efc_J_colind[adr + k]] = d->efc_J[adr + k];
+                row_nz.push_back(d->efc_J_colind[adr + k]);
+              }
+            } else {
+              std::copy(d->efc_J + static_cast<size_t>(row) * nv, d->efc_J + static_cast<size_t>(row + 1) * nv, jrow.data());
+            }
+            for (int i = 0; i < nv; ++i) {
+              if (jrow[i] == 0.0) continue;
+              int adr = m->dof_Madr[i];
+              for (int j = i; j >= 0; j = m->dof_parentid[j], ++adr) d->qM[adr] += mu * jrow[i] * jrow[j];
+            }
           }
-          A.triangularView<Eigen::StrictlyUpper>() = A.transpose();
         }
-        ldlt.compute(A);
-        qdd = ldlt.solve(b);
+        mj_factorM(m, d);
+        mj_solveM(m, d, qdd.data(), b.data(), 1);
+        std::copy(qM_saved.begin(), qM_saved.end(), d->qM);
+        std::copy(qLD_saved.begin(), qLD_saved.end(), d->qLD);
+        std::copy(qLDiagInv_saved.begin(), qLDiagInv_saved.end(), d->qLDiagInv);
         for (int dof = 0; dof < nv; ++dof) {
           tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]);
         }
@@ -379,13 +454,19 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
           d->qfrc_applied[3 + k] = torque_local[k];
         }
       }
+      if (log) {
+        log->ctrl.insert(log->ctrl.end(), d->ctrl, d->ctrl + nu);
+        log->root_force.insert(log->root_force.end(), d->qfrc_applied, d->qfrc_applied + 6);
+      }
       const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
       if (!fell && (p - pr).norm() > tc.fall_root_drift) {
         fell = true;
         fall_time = t;
       }
     }
+    tic = std::chrono::steady_clock::now();
     mj_step2(m, d);
+    physics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
     ++steps_done;
     if (tc.assist.enabled) assist_impulse += force_w.norm() * dt;
 
@@ -430,6 +511,10 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   }
   if (progress) progress(duration, duration);
 
+  if (log) {
+    log->steps = steps_done;
+    log->qpos_end.assign(d->qpos, d->qpos + nq);
+  }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
   const double simulated = steps_done * dt;
   nlohmann::ordered_json& r = result.report;
@@ -471,6 +556,9 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   r["body_mass_kg"] = compiled.total_mass();
   r["actuators"] = nu;
   r["wall_s"] = wall;
+  r["compile_s"] = compile_s;
+  r["loop_s"] = wall - compile_s;
+  r["physics_s"] = physics_s;
   r["realtime_factor"] = wall > 0 ? simulated / wall : 0.0;
   r["config"] = YamlToJson(config);
   r["config_hash"] = ConfigHash(config);

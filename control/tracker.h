@@ -66,10 +66,21 @@ struct TrackResult {
 // Progress callback: (simulated seconds, total seconds).
 using Progress = std::function<void(double, double)>;
 
+// What a benchmark needs to replay a run with bare mj_step: the initial state and every control
+// step's ctrl (nu values) and root generalized force (6 values, zero when unassisted).
+struct TrackLog {
+  std::vector<double> qpos0, qvel0, qpos_end;
+  std::vector<double> ctrl, root_force;
+  int control_every = 1;
+  long steps = 0;
+};
+
 // Compiles the clip's skeleton with the config's character, then steps physics at
 // sim.timestep with the controller at control.rate, the reference sampled at the exact time.
 // Throws InputError for bad config values; never throws inside the step loop.
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress = nullptr);
+// `log` (may be null) receives what a replay needs.
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress = nullptr,
+                  TrackLog* log = nullptr);
 
 // The YAML tree as JSON (numbers and booleans typed), for reports.
 nlohmann::ordered_json YamlToJson(const YAML::Node& node);

@@ -556,16 +556,26 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   for (int s = 0; s < ns; ++s) {
     for (const Geom& g : geoms[s]) volume[s] += g.Volume();
   }
+  // Limb roles have a fraction per side; trunk and head roles one for the whole body (CMU's
+  // LHipJoint and RHipJoint share the pelvis with Hips).
+  auto is_central = [](int r) {
+    const Role role = static_cast<Role>(r);
+    return role == Role::kPelvis || role == Role::kSpine || role == Role::kChest || role == Role::kNeck || role == Role::kHead;
+  };
   for (int r = 0; r < kNumRoles; ++r) {
     for (int side = -1; side <= 1; ++side) {
+      auto in_group = [&](int s) {
+        return simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side);
+      };
+      if (is_central(r) && side != 0) continue;
       double vol = 0;
       for (int s = 0; s < ns; ++s) {
-        if (simulated[s] && static_cast<int>(c.segments_[s].role) == r && c.segments_[s].side == side) vol += volume[s];
+        if (in_group(s)) vol += volume[s];
       }
       if (vol <= 0) continue;
       const double fraction = character.roles[r].mass_fraction;
       for (int s = 0; s < ns; ++s) {
-        if (!simulated[s] || static_cast<int>(c.segments_[s].role) != r || c.segments_[s].side != side) continue;
+        if (!in_group(s)) continue;
         mass[s] = fraction > 0 ? fraction * character.mass * volume[s] / vol : character.density * volume[s];
       }
     }
@@ -590,9 +600,9 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   std::string x;
   x.reserve(1 << 16);
   fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
-  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\" jacobian=\"dense\"/>\n",
+  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\"/>\n",
                  physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", physics.iterations, physics.gravity);
-  fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 1000 + 40 * ns, 200 + 10 * ns);
+  fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 300 + 6 * ns, 100 + 2 * ns);
   fmt::format_to(std::back_inserter(x),
                  "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"
                  "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",

@@ -75,7 +75,8 @@ TEST(Track, ReportHasEveryDocumentedKey) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
-  EXPECT_EQ(r.report["sim_steps"].get<long>(), 1800);
+  // 3 s at the default 1/1200 s step.
+  EXPECT_EQ(r.report["sim_steps"].get<long>(), 3600);
   EXPECT_TRUE(r.report["fall_time_s"].is_null());
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
 }
