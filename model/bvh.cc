@@ -64,8 +64,14 @@ std::optional<ChannelType> ParseChannel(std::string_view token) {
 }
 
 std::string Quote(std::string_view s) {
-  if (s.size() > 40) return "'" + std::string(s.substr(0, 40)) + "...'";
-  return "'" + std::string(s) + "'";
+  // Built by appending: GCC 12 warns (-Wrestrict, falsely) on "'" + std::string(...) + "'".
+  std::string out;
+  out.reserve(std::min<size_t>(s.size(), 40) + 5);
+  out += '\'';
+  out.append(s.substr(0, 40));
+  if (s.size() > 40) out += "...";
+  out += '\'';
+  return out;
 }
 
 // Reads lines with their numbers, stripping CR and surrounding white space.

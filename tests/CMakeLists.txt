@@ -26,3 +26,8 @@ if(CHARSIM_BUILD_SIM)
 endif()
 charsim_test(app_tests integration app/cli_test.cc)
 add_dependencies(app_tests charsim)
+
+# make install gives a package that another project finds with find_package(charsim).
+add_test(NAME Install.FindPackageAndLinkModel
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(Install.FindPackageAndLinkModel PROPERTIES LABELS integration TIMEOUT 300)

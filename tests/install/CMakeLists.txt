@@ -1,0 +1,6 @@
+cmake_minimum_required(VERSION 3.25)
+project(consumer CXX)
+set(CMAKE_CXX_STANDARD 20)
+find_package(charsim REQUIRED)
+add_executable(consumer main.cc)
+target_link_libraries(consumer PRIVATE charsim::model)

@@ -1,0 +1,11 @@
+#!/usr/bin/env bash
+# Installs the build tree into a temporary prefix and builds and runs tests/install as an outside
+# project would: find_package(charsim) and charsim::model.
+set -euo pipefail
+build="$1"; src="$2"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+cmake --install "$build" --prefix "$tmp/prefix" >/dev/null
+cmake -S "$src/tests/install" -B "$tmp/consumer" -DCMAKE_PREFIX_PATH="$tmp/prefix" >/dev/null
+cmake --build "$tmp/consumer" >/dev/null
+"$tmp/consumer/consumer"
