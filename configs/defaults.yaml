@@ -19,6 +19,8 @@ control:
   kp_scale: 1.0              # scales every kp
   kd_scale: 1.0              # scales every kd
   contact_aware: true        # stable PD predicts with the current ground contacts holding
+  feedforward: false         # add inverse-dynamics torques of the reference (mj_inverse)
+  feedforward_max_ratio: 0.5 # feedforward cap per DoF, fraction of its strength
   gains:                     # per role, at 45 kg (DeepMimic); scaled by character.mass / 45
     pelvis:    {kp: 1000, kd: 100}
     spine:     {kp: 1000, kd: 100}

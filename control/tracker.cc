@@ -104,6 +104,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config) {
   c.kp_scale = ReadDouble(ctl["kp_scale"], f, "control.kp_scale");
   c.kd_scale = ReadDouble(ctl["kd_scale"], f, "control.kd_scale");
   c.contact_aware = ReadBool(ctl["contact_aware"], f, "control.contact_aware");
+  c.feedforward = ReadBool(ctl["feedforward"], f, "control.feedforward");
+  c.feedforward_max_ratio = ReadDouble(ctl["feedforward_max_ratio"], f, "control.feedforward_max_ratio");
+  if (c.feedforward_max_ratio < 0 || c.feedforward_max_ratio > 1) {
+    throw InputError(f, LineOf(ctl["feedforward_max_ratio"]), fmt::format("expected control.feedforward_max_ratio in [0, 1], got {}", c.feedforward_max_ratio));
+  }
   if (c.kp_scale < 0 || c.kd_scale < 0) throw InputError(f, 0, "expected non-negative control.kp_scale and control.kd_scale");
   for (const auto& kv : ctl["gains"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());
@@ -203,7 +208,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   // Velocities come from a grid of reference samples every fd_h seconds, v_k = (q_{k+1} - q_k) / fd_h
   // at time (k + 1/2) fd_h, interpolated linearly: one extra sample per fd_h, not per control step.
   model::Posture ref_posture, grid_posture;
-  std::vector<double> q_ref(nq), v_ref(nv);
+  std::vector<double> q_ref(nq), v_ref(nv), a_ref(nv);
   std::vector<double> grid_q[3] = {std::vector<double>(nq), std::vector<double>(nq), std::vector<double>(nq)};
   std::vector<double> grid_v[2] = {std::vector<double>(nv), std::vector<double>(nv)};
   long grid_k = -1;  // grid_q holds samples k, k+1, k+2; grid_v holds v_k, v_{k+1}
@@ -229,7 +234,10 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       grid_k = k;
     }
     const double a = std::clamp(t / fd_h - 0.5 - grid_k, 0.0, 1.0);
-    for (int i = 0; i < nv; ++i) v_ref[i] = (1 - a) * grid_v[0][i] + a * grid_v[1][i];
+    for (int i = 0; i < nv; ++i) {
+      v_ref[i] = (1 - a) * grid_v[0][i] + a * grid_v[1][i];
+      a_ref[i] = (grid_v[1][i] - grid_v[0][i]) / fd_h;
+    }
   };
   auto sample_reference = [&](double t, bool first) {
     clip.Sample(t0 + t, &ref_posture);
@@ -272,6 +280,8 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
 
   // Work arrays for stable PD (allocated once).
   Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
+  Eigen::VectorXd tau_ff = Eigen::VectorXd::Zero(nv);
+  sim::MjDataPtr ff_data(tc.feedforward ? mj_makeData(m) : nullptr);
   std::vector<double> qM_saved(m->nM), qLD_saved(m->nM), qLDiagInv_saved(nv);
   const double contact_penalty = tc.contact_aware ? 1e3 : 0.0;
   const bool sparse_jacobian = mj_isSparse(m);
@@ -367,8 +377,21 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame
         for (int k = 0; k < 3; ++k) perr[dof + k] = e[k];
       }
+      // Inverse-dynamics feedforward: the generalized forces that produce the reference's
+      // acceleration in the reference state (mj_inverse), on the actuated DoFs, each clamped to
+      // feedforward_max_ratio of its strength. Off by default.
+      if (tc.feedforward) {
+        std::copy(q_ref.begin(), q_ref.end(), ff_data->qpos);
+        std::copy(v_ref.begin(), v_ref.end(), ff_data->qvel);
+        for (int k = 0; k < nv; ++k) ff_data->qacc[k] = a_ref[k];
+        mj_inverse(m, ff_data.get());
+        for (int dof = 0; dof < nv; ++dof) {
+          const double cap = tc.feedforward_max_ratio * strength[dof];
+          tau_ff[dof] = strength[dof] > 0 ? std::clamp(ff_data->qfrc_inverse[dof], -cap, cap) : 0.0;
+        }
+      }
       if (tc.tracker == TrackerKind::kPd) {
-        for (int dof = 0; dof < nv; ++dof) tau[dof] = -kp[dof] * perr[dof] - kd[dof] * (d->qvel[dof] - v_ref[dof]);
+        for (int dof = 0; dof < nv; ++dof) tau[dof] = -kp[dof] * perr[dof] - kd[dof] * (d->qvel[dof] - v_ref[dof]) + tau_ff[dof];
       } else {
         // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
         // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
@@ -382,7 +405,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
           max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
           d->qM[m->dof_Madr[dof]] += dt * kd[dof];
           const double pe = perr[dof] + dt * d->qvel[dof];
-          b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof];
+          b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof] + tau_ff[dof];
         }
         // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
         // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin
@@ -429,7 +452,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         std::copy(qLD_saved.begin(), qLD_saved.end(), d->qLD);
         std::copy(qLDiagInv_saved.begin(), qLDiagInv_saved.end(), d->qLDiagInv);
         for (int dof = 0; dof < nv; ++dof) {
-          tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]);
+          tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]) + tau_ff[dof];
         }
       }
       for (int a = 0; a < nu; ++a) {

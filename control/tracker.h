@@ -39,6 +39,9 @@ struct TrackConfig {
   double kp_scale = 1.0, kd_scale = 1.0;
   // Stable PD treats the current ground contacts as holding (see tracker.cc).
   bool contact_aware = true;
+  // Add mj_inverse torques of the reference, clamped to this fraction of strength.
+  bool feedforward = false;
+  double feedforward_max_ratio = 0.5;
   std::array<Gains, sim::kNumRoles> gains{};
   AssistConfig assist;
   double fall_contact_height = 0.10;  // m

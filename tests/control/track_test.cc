@@ -7,6 +7,7 @@
 #include "control/tracker.h"
 #include "model/bvh.h"
 #include "model/config.h"
+#include "model/error.h"
 #include "model/keyframe_io.h"
 #include "tests/test_support.h"
 
@@ -94,6 +95,32 @@ TEST(Track, AssistedCmuWalkTracksTheMotion) {
   const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump();
   EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.03);
+}
+
+}  // namespace
+}  // namespace charsim::control
+
+namespace charsim::control {
+namespace {
+
+TEST(Track, FeedforwardLowersTheAssistedWalkError) {
+  const TrackResult plain = TrackWith("configs/motions/walk.yaml", {"control.assist.enabled=true"});
+  const TrackResult ff = TrackWith("configs/motions/walk.yaml", {"control.assist.enabled=true", "control.feedforward=true"});
+  EXPECT_TRUE(ff.report["success"].get<bool>());
+  EXPECT_LT(ff.report["mpjpe_local_m"].get<double>(), plain.report["mpjpe_local_m"].get<double>());
+  EXPECT_LE(ff.report["max_torque_ratio"].get<double>(), 1.0);
+}
+
+TEST(Track, BadControlValuesAreRejected) {
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.feedforward_max_ratio=2");
+  EXPECT_THROW(ReadTrackConfig(config), InputError);
+  config = DefaultConfig();
+  SetConfigValue(config, "control.rate=5000");  // faster than the physics
+  EXPECT_THROW(ReadTrackConfig(config), InputError);
+  config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=magic");
+  EXPECT_THROW(ReadTrackConfig(config), InputError);
 }
 
 }  // namespace
