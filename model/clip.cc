@@ -18,13 +18,29 @@ std::optional<double> MetresPerUnit(const std::string& name) {
 Units DetectUnits(const Skeleton& skeleton, const Posture& posture) {
   SkeletonPose pose;
   ForwardKinematics(skeleton, posture, &pose);
-  Eigen::Vector3d lo = pose.segment_positions[0], hi = lo;
+  // The body: the subtree of the first segment with two or more children, so that a static
+  // reference root far from the body (Bandai's joint_Root at the origin) does not count.
+  int body = 0;
+  while (skeleton.segments()[body].child_joints.size() == 1) body = skeleton.joints()[skeleton.segments()[body].child_joints[0].value()].child.value();
+  if (skeleton.segments()[body].child_joints.empty()) body = 0;
+  std::vector<bool> in_body(skeleton.num_segments(), false);
+  in_body[body] = true;
+  for (int s = body + 1; s < skeleton.num_segments(); ++s) {
+    const int parent = skeleton.parent_of(SegmentIndex(s)).value();
+    in_body[s] = parent >= 0 && in_body[parent];
+  }
+  Eigen::Vector3d lo = pose.segment_positions[body], hi = lo;
   auto grow = [&](const Eigen::Vector3d& p) {
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   };
-  for (const auto& p : pose.segment_positions) grow(p);
-  for (const auto& p : pose.end_site_positions) grow(p);
+  int e = 0;
+  for (int s = 0; s < skeleton.num_segments(); ++s) {
+    if (in_body[s]) grow(pose.segment_positions[s]);
+    for (size_t k = 0; k < skeleton.segments()[s].end_sites.size(); ++k, ++e) {
+      if (in_body[s]) grow(pose.end_site_positions[e]);
+    }
+  }
   const Eigen::Vector3d extent = hi - lo;
   Units u;
   u.detected = true;

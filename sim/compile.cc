@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <numbers>
 
 #include "model/error.h"
@@ -65,6 +66,139 @@ struct Geom {
     return 8.0 * half.prod();
   }
 };
+
+// Roles of segments whose names follow no known convention, from their place in the standing
+// reference posture: below the root are legs (thigh, shin, foot, toe by the height of their
+// proximal joint), the central chain up from the root is spine, chest (where arms branch off),
+// neck and head, and the branches off it are arms (clavicle, upper arm, forearm, hand, fingers
+// by their place along the branch). Sides come from the file's X axis (BVH characters face +Z
+// with their left at +X). Named segments are kept.
+void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose& pose, const Eigen::Matrix3d& R_WF, int root,
+                            const std::vector<bool>& simulated, const std::vector<bool>& named, std::vector<SegmentInfo>* info) {
+  const int ns = sk.num_segments();
+  bool any_unknown = false;
+  for (int s = 0; s < ns; ++s) any_unknown |= simulated[s] && !named[s] && s != root;
+  if (!any_unknown) return;
+  std::vector<Eigen::Vector3d> p(ns);
+  double lo = INFINITY, hi = -INFINITY;
+  for (int s = 0; s < ns; ++s) {
+    p[s] = R_WF * pose.segment_positions[s];
+    lo = std::min(lo, p[s].z());
+    hi = std::max(hi, p[s].z());
+  }
+  for (const auto& e : pose.end_site_positions) {
+    const double z = (R_WF * e).z();
+    lo = std::min(lo, z);
+    hi = std::max(hi, z);
+  }
+  const double height = std::max(hi - lo, 1e-9);
+  auto rel = [&](int s) { return (p[s].z() - lo) / height; };
+  // The central chain: from the root, always into the child whose subtree reaches highest.
+  std::vector<double> top(ns, -INFINITY), bottom(ns, INFINITY);
+  for (int s = ns - 1; s >= 0; --s) {
+    top[s] = std::max(top[s], rel(s));
+    bottom[s] = std::min(bottom[s], rel(s));
+    const int parent = sk.parent_of(model::SegmentIndex(s)).value();
+    if (parent >= 0) {
+      top[parent] = std::max(top[parent], top[s]);
+      bottom[parent] = std::min(bottom[parent], bottom[s]);
+    }
+  }
+  std::vector<int> central;
+  for (int s = root;;) {
+    central.push_back(s);
+    int next = -1;
+    for (model::JointIndex cj : sk.segments()[s].child_joints) {
+      const int c = sk.joint(cj).child.value();
+      if (rel(c) >= rel(s) - 0.02 && (next < 0 || top[c] > top[next])) next = c;
+    }
+    if (next < 0) break;
+    s = next;
+  }
+  std::vector<bool> on_central(ns, false);
+  for (int s : central) on_central[s] = true;
+  // Where each segment's branch leaves the central chain, and its index along the branch.
+  std::vector<int> branch_index(ns, -1);
+  std::vector<bool> leg(ns, false);
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s] || on_central[s] || s == root) continue;
+    const int parent = sk.parent_of(model::SegmentIndex(s)).value();
+    if (parent < 0) continue;
+    if (on_central[parent]) {
+      branch_index[s] = 0;
+      // A branch of the root that never rises above it and reaches far below it.
+      leg[s] = parent == root && top[s] <= rel(root) + 0.02 && bottom[s] < rel(root) - 0.2;
+    } else if (branch_index[parent] >= 0) {
+      branch_index[s] = branch_index[parent] + 1;
+      leg[s] = leg[parent];
+    }
+  }
+  // Left and right: the feet point forward (toe ahead of ankle) in the reference posture, and
+  // left = up x forward. Without feet, the file's +X is left (the BVH convention: facing +Z).
+  Eigen::Vector3d forward = Eigen::Vector3d::Zero();
+  {
+    int e = 0;
+    for (int s = 0; s < ns; ++s) {
+      const bool foot_level = leg[s] && rel(s) < 0.15;
+      for (model::JointIndex cj : sk.segments()[s].child_joints) {
+        if (foot_level) forward += R_WF * pose.segment_positions[sk.joint(cj).child.value()] - p[s];
+      }
+      for (size_t k = 0; k < sk.segments()[s].end_sites.size(); ++k, ++e) {
+        if (foot_level) forward += R_WF * pose.end_site_positions[e] - p[s];
+      }
+    }
+    forward.z() = 0;
+  }
+  const Eigen::Vector3d left = forward.norm() > 1e-9 ? Eigen::Vector3d(Eigen::Vector3d::UnitZ().cross(forward).normalized())
+                                                     : Eigen::Vector3d(R_WF * Eigen::Vector3d::UnitX());
+  std::function<int(int)> side_of = [&](int s) {
+    const double x = (p[s] - p[root]).dot(left) / height;
+    if (std::abs(x) < 0.02) {
+      const auto& kids = sk.segments()[s].child_joints;
+      return kids.empty() ? 0 : side_of(sk.joint(kids[0]).child.value());
+    }
+    return x > 0 ? 1 : -1;
+  };
+  // The highest central segment with two or more side branches: where the arms leave.
+  int arms_at = -1;
+  for (size_t k = 1; k < central.size(); ++k) {
+    int branches = 0;
+    for (model::JointIndex cj : sk.segments()[central[k]].child_joints) branches += on_central[sk.joint(cj).child.value()] ? 0 : 1;
+    if (branches >= 2) arms_at = static_cast<int>(k);
+  }
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s] || named[s] || s == root) continue;
+    SegmentInfo& in = (*info)[s];
+    const bool leaf = sk.segments()[s].child_joints.empty();
+    if (on_central[s]) {
+      // Below the segment where the arms branch off: spine; that one: chest; above: neck; the
+      // top: head. Without such a branch, by height.
+      const int k = static_cast<int>(std::find(central.begin(), central.end(), s) - central.begin());
+      if (arms_at >= 0) {
+        in.role = k < arms_at ? Role::kSpine : k == arms_at ? Role::kChest : Role::kNeck;
+      } else {
+        const double h = rel(s);
+        in.role = h > 0.92 ? Role::kHead : h > 0.84 ? Role::kNeck : h > 0.72 ? Role::kChest : Role::kSpine;
+      }
+      if (leaf || k + 1 == static_cast<int>(central.size())) in.role = Role::kHead;
+      in.side = 0;
+    } else if (leg[s]) {
+      const double h = rel(s);
+      const int parent = sk.parent_of(model::SegmentIndex(s)).value();
+      const bool at_root = (p[s] - p[root]).norm() < 1e-6 * height;  // a hip connector (CMU's LHipJoint)
+      in.role = branch_index[s] == 0 && at_root ? Role::kPelvis
+                : h > 0.42                      ? Role::kThigh
+                : h > 0.15                      ? Role::kShin
+                : (*info)[parent].role == Role::kFoot ? Role::kToe
+                                                      : Role::kFoot;
+      in.side = side_of(s);
+    } else if (branch_index[s] >= 0) {
+      static const Role kArm[] = {Role::kClavicle, Role::kUpperArm, Role::kForearm, Role::kHand};
+      in.role = branch_index[s] < 4 ? kArm[branch_index[s]] : Role::kFinger;
+      in.side = side_of(s);
+    }
+  }
+}
 
 }  // namespace
 
@@ -242,19 +376,22 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     simulated[s] = simulated[p];
   }
 
-  // Roles and sides.
+  // Roles and sides: from names, else from geometry, then the character's overrides.
   c.segments_.resize(ns);
+  std::vector<bool> named(ns, false);
+  for (int s = 0; s < ns; ++s) {
+    if (const auto g = RoleFromName(skeleton.segments()[s].name)) {
+      c.segments_[s].role = g->role;
+      c.segments_[s].side = g->side;
+      named[s] = true;
+    } else {
+      c.segments_[s].role = s == c.sim_root_ ? Role::kPelvis : Role::kOther;
+    }
+  }
+  GuessRolesFromGeometry(skeleton, ref_pose, c.R_WF_, c.sim_root_, simulated, named, &c.segments_);
   for (int s = 0; s < ns; ++s) {
     SegmentInfo& info = c.segments_[s];
     const std::string& name = skeleton.segments()[s].name;
-    if (const auto g = RoleFromName(name)) {
-      info.role = g->role;
-      info.side = g->side;
-    } else if (s == c.sim_root_) {
-      info.role = Role::kPelvis;
-    } else {
-      info.role = Role::kOther;
-    }
     for (const JointOverride& o : character.joints) {
       if (o.role && GlobMatch(o.pattern, name)) info.role = *o.role;
     }

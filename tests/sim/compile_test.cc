@@ -275,3 +275,38 @@ TEST(Compile, MalformedCharacterConfigsAreReported) {
 
 }  // namespace
 }  // namespace charsim::sim
+
+namespace charsim::sim {
+namespace {
+
+// The default human with every name replaced by "bN": roles and sides come from geometry alone
+// and must equal the name-based ones.
+TEST(Compile, UnknownNamesFallBackToGeometry) {
+  const model::Clip named = model::ReadMotionFile("configs/motions/walk.yaml");
+  model::RawSkeleton raw;
+  for (int s = 0; s < named.skeleton.num_segments(); ++s) {
+    model::RawSkeleton::Node n;
+    n.name = "b" + std::to_string(s);
+    n.parent = named.skeleton.parent_of(model::SegmentIndex(s)).value();
+    n.offset = s == 0 ? named.skeleton.root_offset() : named.skeleton.joints()[s - 1].parent_attachment;
+    if (s > 0) {
+      const model::Joint& j = named.skeleton.joints()[s - 1];
+      n.dof = j.dof;
+      n.axis = j.axis;
+      n.euler_order = j.euler_order;
+    }
+    n.end_sites = named.skeleton.segments()[s].end_sites;
+    raw.nodes.push_back(n);
+  }
+  const model::Skeleton anonymous = model::Skeleton::Build(raw);
+  const CharacterConfig ch = DefaultCharacter();
+  const CompiledModel a = Compile(named.skeleton, named.units, ch, DefaultPhysics(), &named.motion);
+  const CompiledModel b = Compile(anonymous, named.units, ch, DefaultPhysics(), &named.motion);
+  for (int s = 0; s < named.skeleton.num_segments(); ++s) {
+    EXPECT_EQ(RoleName(b.segments()[s].role), std::string(RoleName(a.segments()[s].role))) << named.skeleton.segments()[s].name;
+    EXPECT_EQ(b.segments()[s].side, a.segments()[s].side) << named.skeleton.segments()[s].name;
+  }
+}
+
+}  // namespace
+}  // namespace charsim::sim
