@@ -282,7 +282,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
   Eigen::VectorXd tau_ff = Eigen::VectorXd::Zero(nv);
   sim::MjDataPtr ff_data(tc.feedforward ? mj_makeData(m) : nullptr);
-  std::vector<double> qM_saved(m->nM), qLD_saved(m->nM), qLDiagInv_saved(nv);
+  std::vector<mjtNum> spd_M(m->nM), spd_LD(m->nM), spd_LDiagInv(nv), spd_LDiagSqrtInv(nv);
   const double contact_penalty = tc.contact_aware ? 1e3 : 0.0;
   const bool sparse_jacobian = mj_isSparse(m);
   std::vector<double> jrow(nv, 0.0);
@@ -397,9 +397,17 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
         // M + dt Kd (+ the contact penalty) keeps the sparsity of MuJoCo's tree-structured mass
         // matrix, so it is factored by mj_factorM in place of qM and the original factor restored.
-        std::copy(d->qM, d->qM + m->nM, qM_saved.data());
-        std::copy(d->qLD, d->qLD + m->nM, qLD_saved.data());
-        std::copy(d->qLDiagInv, d->qLDiagInv + nv, qLDiagInv_saved.data());
+        // mj_factorM and mj_solveM work on d->qM, d->qLD, d->qLDiagInv and d->qLDiagSqrtInv: point those at our own
+        // buffers for the duration, so that MuJoCo's factor of M itself stays untouched.
+        std::copy(d->qM, d->qM + m->nM, spd_M.data());
+        mjtNum* const saved_M = d->qM;
+        mjtNum* const saved_LD = d->qLD;
+        mjtNum* const saved_LDiagInv = d->qLDiagInv;
+        mjtNum* const saved_LDiagSqrtInv = d->qLDiagSqrtInv;
+        d->qM = spd_M.data();
+        d->qLD = spd_LD.data();
+        d->qLDiagInv = spd_LDiagInv.data();
+        d->qLDiagSqrtInv = spd_LDiagSqrtInv.data();
         double max_diag = 0;
         for (int dof = 0; dof < nv; ++dof) {
           max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
@@ -448,9 +456,10 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
         }
         mj_factorM(m, d);
         mj_solveM(m, d, qdd.data(), b.data(), 1);
-        std::copy(qM_saved.begin(), qM_saved.end(), d->qM);
-        std::copy(qLD_saved.begin(), qLD_saved.end(), d->qLD);
-        std::copy(qLDiagInv_saved.begin(), qLDiagInv_saved.end(), d->qLDiagInv);
+        d->qM = saved_M;
+        d->qLD = saved_LD;
+        d->qLDiagInv = saved_LDiagInv;
+        d->qLDiagSqrtInv = saved_LDiagSqrtInv;
         for (int dof = 0; dof < nv; ++dof) {
           tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]) + tau_ff[dof];
         }
