@@ -1,5 +1,5 @@
 # The `charsim` executable: a thin front end over the libraries.
-add_library(charsim_app STATIC common.cc model_commands.cc $<$<BOOL:${CHARSIM_BUILD_SIM}>:sim_commands.cc>)
+add_library(charsim_app STATIC common.cc model_commands.cc $<$<BOOL:${CHARSIM_BUILD_SIM}>:sim_commands.cc experiment.cc>)
 target_include_directories(charsim_app PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(charsim_app PUBLIC charsim::model CLI11::CLI11 nlohmann_json::nlohmann_json fmt::fmt)
 if(CHARSIM_BUILD_SIM)

@@ -8,6 +8,7 @@
 
 #include "app/commands.h"
 #include "app/common.h"
+#include "app/experiment.h"
 #include "control/tracker.h"
 #include "model/bvh.h"
 #include "model/config.h"
@@ -124,6 +125,46 @@ void AddSimCommands(CLI::App& app, int* exit_code) {
   c->add_flag("--stop-on-fall", tr->stop_on_fall, "End the run at the first fall");
   AddConfigOptions(c, &tr->config);
   c->callback([tr, exit_code] { *exit_code = Guard([&] { return RunTrack(*tr); }); });
+
+  struct ExperimentArgs {
+    std::string file, shard, out;
+    ExperimentOptions options;
+    std::vector<std::string> merge_dirs;
+    std::string merge_out;
+  };
+  auto ex = std::make_shared<ExperimentArgs>();
+  CLI::App* e = app.add_subcommand("experiment", "Run an experiment file: motions x sweep x seeds, in parallel, sharded, resumable");
+  e->add_option("FILE", ex->file, "Experiment YAML (see configs/experiments/)");
+  e->add_option("--jobs", ex->options.jobs, "Runs at once (default: the machine's cores)")->check(CLI::NonNegativeNumber);
+  e->add_option("--shard", ex->shard, "Run only slice I of N (I/N, 0-based), e.g. for a Slurm array");
+  e->add_option("--out", ex->options.out, "Output folder (default: the experiment's `output`)");
+  e->add_flag("--resume", ex->options.resume, "Skip runs whose report exists with the same config hash");
+  e->add_flag("--quiet", ex->options.quiet, "No progress and no summary");
+  CLI::App* merge = e->add_subcommand("merge", "Join the results of shard folders");
+  merge->add_option("DIRS", ex->merge_dirs, "Shard output folders")->required();
+  merge->add_option("--out", ex->merge_out, "Folder for the merged results.csv and results.jsonl")->required();
+  merge->callback([ex, exit_code] { *exit_code = Guard([&] { return MergeExperiments(ex->merge_dirs, ex->merge_out); }); });
+  e->callback([e, merge, ex, exit_code] {
+    if (merge->parsed()) return;
+    *exit_code = Guard([&] {
+      if (ex->file.empty()) throw InputError("experiment", 0, "expected an experiment file (or `merge DIR...`)");
+      if (!ex->shard.empty()) {
+        const size_t slash = ex->shard.find('/');
+        int i = -1, n = 0;
+        try {
+          if (slash != std::string::npos) {
+            i = std::stoi(ex->shard.substr(0, slash));
+            n = std::stoi(ex->shard.substr(slash + 1));
+          }
+        } catch (const std::exception&) {
+        }
+        if (n < 1 || i < 0 || i >= n) throw InputError("--shard", 0, "expected I/N with 0 <= I < N, got '" + ex->shard + "'");
+        ex->options.shard = i;
+        ex->options.shards = n;
+      }
+      return RunExperiment(LoadExperiment(ex->file), ex->options);
+    });
+  });
 }
 
 }  // namespace charsim::app

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <mutex>
 #include <numbers>
 
 #include "model/error.h"
@@ -831,7 +832,14 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   const int idx = mj_findFileVFS(vfs.get(), kName);
   std::memcpy(vfs->filedata[idx], x.data(), x.size());
   std::string error(1024, '\0');
-  mjModel* m = mj_loadXML(kName, vfs.get(), error.data(), static_cast<int>(error.size()));
+  mjModel* m = nullptr;
+  {
+    // MuJoCo 2.2.2's XML parser is not documented as thread-safe: one load at a time, so that
+    // experiment runs may compile in parallel threads.
+    static std::mutex load_mutex;
+    const std::lock_guard<std::mutex> lock(load_mutex);
+    m = mj_loadXML(kName, vfs.get(), error.data(), static_cast<int>(error.size()));
+  }
   mj_deleteVFS(vfs.get());
   if (!m) {
     error.resize(std::strlen(error.c_str()));

@@ -1,0 +1,72 @@
+// charsim experiment: a 2x2 sweep over two project clips, shards merged equal the full run,
+// --resume re-runs nothing, a bad key fails before any run starts.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "tests/test_support.h"
+
+namespace charsim {
+namespace {
+
+using charsim::testing::ReadText;
+using charsim::testing::RunCommand;
+using charsim::testing::WriteText;
+
+std::string Cli() { return charsim::testing::CharsimBinary(); }
+
+std::string ExperimentYaml(const std::string& sweep_key = "control.kp_scale") {
+  return "motions: [configs/motions/stand.yaml, configs/motions/wave.yaml]\n"
+         "base:\n  set: {output.fps: 10}\n"
+         "sweep:\n  " + sweep_key + ": [0.5, 1.0]\n  character.strength_scale: [0.8, 1.0]\n"
+         "seeds: [3]\n";
+}
+
+TEST(Experiment, SweepShardsMergeAndResume) {
+  charsim::testing::TempDir dir;
+  WriteText(dir.file("exp.yaml"), ExperimentYaml());
+  std::string out;
+  ASSERT_EQ(RunCommand(Cli() + " experiment " + dir.file("exp.yaml") + " --jobs 2 --out " + dir.file("full"), &out), 0) << out;
+  EXPECT_NE(out.find("8 runs in this shard (8 of 8 total), 8 run, 0 resumed, 0 failed"), std::string::npos) << out;
+  EXPECT_NE(out.find("best: "), std::string::npos) << out;
+  const std::string run = dir.file("full/wave__control.kp_scale=0.5__character.strength_scale=0.8__seed3");
+  for (const char* f : {"out.bvh", "report.json", "config.yaml"}) EXPECT_TRUE(std::filesystem::exists(run + "/" + f)) << f;
+  EXPECT_NE(ReadText(run + "/config.yaml").find("seed: 3"), std::string::npos);
+  const std::string full = ReadText(dir.file("full/results.jsonl"));
+  EXPECT_EQ(std::count(full.begin(), full.end(), '\n'), 8);
+
+  // Two shards, merged, equal the unsharded run row for row; thread count does not matter.
+  ASSERT_EQ(RunCommand(Cli() + " experiment " + dir.file("exp.yaml") + " --quiet --jobs 1 --shard 0/2 --out " + dir.file("s0"), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " experiment " + dir.file("exp.yaml") + " --quiet --jobs 2 --shard 1/2 --out " + dir.file("s1"), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " experiment merge " + dir.file("s0") + " " + dir.file("s1") + " --out " + dir.file("merged"), &out), 0) << out;
+  EXPECT_EQ(ReadText(dir.file("merged/results.jsonl")), full);
+  EXPECT_EQ(ReadText(dir.file("merged/results.csv")), ReadText(dir.file("full/results.csv")));
+  // Same seed and config: the BVH of a run is byte-identical whichever shard and job count ran it.
+  // (run index 4: shard 0 of 2, which ran with one job.)
+  const std::string sharded_bvh = ReadText(dir.file("s0/wave__control.kp_scale=0.5__character.strength_scale=0.8__seed3/out.bvh"));
+  EXPECT_GT(sharded_bvh.size(), 1000u);
+  EXPECT_TRUE(sharded_bvh == ReadText(run + "/out.bvh"));
+
+  // --resume re-runs nothing and leaves the reports as they were.
+  const auto before = std::filesystem::last_write_time(run + "/report.json");
+  ASSERT_EQ(RunCommand(Cli() + " experiment " + dir.file("exp.yaml") + " --resume --out " + dir.file("full"), &out), 0) << out;
+  EXPECT_NE(out.find("0 run, 8 resumed"), std::string::npos) << out;
+  EXPECT_EQ(std::filesystem::last_write_time(run + "/report.json"), before);
+  EXPECT_EQ(ReadText(dir.file("full/results.jsonl")), full);
+}
+
+TEST(Experiment, ABadKeyFailsBeforeAnyRun) {
+  charsim::testing::TempDir dir;
+  WriteText(dir.file("bad.yaml"), ExperimentYaml("control.kpscale"));
+  std::string out;
+  EXPECT_EQ(RunCommand(Cli() + " experiment " + dir.file("bad.yaml") + " --out " + dir.file("o"), &out), 2);
+  EXPECT_NE(out.find("bad.yaml:5: sweep: unknown key 'control.kpscale' (did you mean 'control.kp_scale'?)"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("o")));
+  WriteText(dir.file("bad2.yaml"), "motions: [configs/motions/stand.yaml]\nsweeps: {}\n");
+  EXPECT_EQ(RunCommand(Cli() + " experiment " + dir.file("bad2.yaml") + " --out " + dir.file("o"), &out), 2);
+  EXPECT_NE(out.find("unknown key 'sweeps' in the experiment (did you mean 'sweep'?)"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Cli() + " experiment " + dir.file("bad2.yaml") + " --shard 2/2", &out), 2);
+}
+
+}  // namespace
+}  // namespace charsim
