@@ -119,22 +119,28 @@ Replay& GetReplay(bool assisted) {
   return *r;
 }
 
+// Steps a fresh state through the logged controls with bare mj_step.
+void ReplayOnce(const Replay& r, mjData* d) {
+  const mjModel* m = r.compiled.model();
+  mj_resetData(m, d);
+  std::copy(r.log.qpos0.begin(), r.log.qpos0.end(), d->qpos);
+  std::copy(r.log.qvel0.begin(), r.log.qvel0.end(), d->qvel);
+  for (long i = 0; i < r.log.steps; ++i) {
+    if (i % r.log.control_every == 0) {
+      const size_t k = static_cast<size_t>(i / r.log.control_every);
+      std::copy_n(r.log.ctrl.begin() + k * m->nu, m->nu, d->ctrl);
+      std::copy_n(r.log.root_force.begin() + k * 6, 6, d->qfrc_applied);
+    }
+    mj_step(m, d);
+  }
+}
+
 void BM_BareStep(benchmark::State& state) {
   Replay& r = GetReplay(state.range(0) == 1);
   const mjModel* m = r.compiled.model();
   sim::MjDataPtr d(mj_makeData(m));
   for (auto _ : state) {
-    mj_resetData(m, d.get());
-    std::copy(r.log.qpos0.begin(), r.log.qpos0.end(), d->qpos);
-    std::copy(r.log.qvel0.begin(), r.log.qvel0.end(), d->qvel);
-    for (long i = 0; i < r.log.steps; ++i) {
-      if (i % r.log.control_every == 0) {
-        const size_t k = static_cast<size_t>(i / r.log.control_every);
-        std::copy_n(r.log.ctrl.begin() + k * m->nu, m->nu, d->ctrl);
-        std::copy_n(r.log.root_force.begin() + k * 6, 6, d->qfrc_applied);
-      }
-      mj_step(m, d.get());
-    }
+    ReplayOnce(r, d.get());
     benchmark::DoNotOptimize(d->qpos);
   }
   // The replay must retrace the tracked run exactly, or the comparison means nothing.
@@ -168,17 +174,7 @@ void BM_TrackingOverhead(benchmark::State& state) {
   double bare_total = 0, tracked_total = 0;
   for (auto _ : state) {
     const auto t0 = std::chrono::steady_clock::now();
-    mj_resetData(m, d.get());
-    std::copy(r.log.qpos0.begin(), r.log.qpos0.end(), d->qpos);
-    std::copy(r.log.qvel0.begin(), r.log.qvel0.end(), d->qvel);
-    for (long i = 0; i < r.log.steps; ++i) {
-      if (i % r.log.control_every == 0) {
-        const size_t k = static_cast<size_t>(i / r.log.control_every);
-        std::copy_n(r.log.ctrl.begin() + k * m->nu, m->nu, d->ctrl);
-        std::copy_n(r.log.root_force.begin() + k * 6, 6, d->qfrc_applied);
-      }
-      mj_step(m, d.get());
-    }
+    ReplayOnce(r, d.get());
     bare_total += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const control::TrackResult result = control::Track(r.clip, r.config);
     tracked_total += result.report["loop_s"].get<double>();
