@@ -9,7 +9,6 @@
 #include <iostream>
 #include <map>
 #include <mutex>
-#include <regex>
 #include <set>
 #include <thread>
 
@@ -21,6 +20,7 @@
 #include "model/file_util.h"
 #include "model/keyframe_io.h"
 #include "model/yaml_util.h"
+#include "sim/character.h"
 
 namespace charsim::app {
 namespace {
@@ -47,19 +47,11 @@ std::vector<std::string> ExpandMotion(const std::string& pattern, const fs::path
     if (!fs::exists(p) && !FindEmbedded(pattern)) throw InputError(file, line, "motion '" + pattern + "' does not exist");
     return {fs::exists(p) ? p.string() : pattern};
   }
-  std::string rx;
-  for (char c : name) {
-    if (c == '*') rx += ".*";
-    else if (c == '?') rx += '.';
-    else if (std::isalnum(static_cast<unsigned char>(c))) rx += c;
-    else rx += std::string("\\") + c;
-  }
-  const std::regex re(rx);
   std::vector<std::string> out;
   std::error_code ec;
   if (fs::is_directory(p.parent_path(), ec)) {
     for (const auto& e : fs::directory_iterator(p.parent_path())) {
-      if (e.is_regular_file() && std::regex_match(e.path().filename().string(), re)) out.push_back(e.path().string());
+      if (e.is_regular_file() && sim::GlobMatch(name, e.path().filename().string())) out.push_back(e.path().string());
     }
   }
   std::sort(out.begin(), out.end());

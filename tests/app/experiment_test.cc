@@ -70,3 +70,24 @@ TEST(Experiment, ABadKeyFailsBeforeAnyRun) {
 
 }  // namespace
 }  // namespace charsim
+
+namespace charsim {
+namespace {
+
+TEST(Experiment, MotionGlobsExpandSorted) {
+  charsim::testing::TempDir dir;
+  charsim::testing::WriteText(dir.file("glob.yaml"), "motions: [" + charsim::testing::SourceDir() + "/configs/motions/s*.yaml]\n");
+  std::string out;
+  ASSERT_EQ(charsim::testing::RunCommand(Cli() + " experiment " + dir.file("glob.yaml") + " --jobs 2 --out " + dir.file("o"), &out), 0) << out;
+  const std::string rows = charsim::testing::ReadText(dir.file("o/results.jsonl"));
+  const size_t squat = rows.find("\"run_id\":\"squat__seed0\""), stand = rows.find("\"run_id\":\"stand__seed0\"");
+  ASSERT_NE(squat, std::string::npos) << rows;
+  ASSERT_NE(stand, std::string::npos) << rows;
+  EXPECT_LT(squat, stand);
+  charsim::testing::WriteText(dir.file("none.yaml"), "motions: [" + charsim::testing::SourceDir() + "/configs/motions/zz*.yaml]\n");
+  EXPECT_EQ(charsim::testing::RunCommand(Cli() + " experiment " + dir.file("none.yaml"), &out), 2);
+  EXPECT_NE(out.find("matches no file"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace charsim
