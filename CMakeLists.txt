@@ -18,7 +18,7 @@ message(STATUS "charsim ${PROJECT_VERSION}: build type ${CMAKE_BUILD_TYPE}, test
 
 add_compile_options(-Wall -Wextra)
 if(CHARSIM_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

@@ -28,6 +28,11 @@ charsim_test(app_tests integration app/cli_test.cc app/interop_test.cc app/exper
 add_dependencies(app_tests charsim)
 
 # make install gives a package that another project finds with find_package(charsim).
+# A sanitized build installs sanitized static libraries: the consumer must link the runtimes too.
+set(CHARSIM_CONSUMER_FLAGS "")
+if(CHARSIM_SANITIZE)
+  set(CHARSIM_CONSUMER_FLAGS "-fsanitize=address,undefined")
+endif()
 add_test(NAME Install.FindPackageAndLinkModel
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR} "${CHARSIM_CONSUMER_FLAGS}")
 set_tests_properties(Install.FindPackageAndLinkModel PROPERTIES LABELS integration TIMEOUT 300)
