@@ -86,3 +86,21 @@ TEST(Cli, TrackWritesBvhReportAndFramesAndIsDeterministic) {
 
 }  // namespace
 }  // namespace charsim
+
+namespace charsim {
+namespace {
+
+// The MJCF that `charsim compile` writes loads in MuJoCo's own tools (mujoco-testxml, from
+// Debian's libmujoco-samples, which install-deps installs): load, save, reload, compare.
+TEST(Cli, CompiledMjcfLoadsInMujocoTestxml) {
+  if (charsim::testing::RunCommand("command -v mujoco-testxml") != 0) GTEST_SKIP() << "mujoco-testxml is not installed";
+  charsim::testing::TempDir dir;
+  std::string out;
+  ASSERT_EQ(charsim::testing::RunCommand(Cli() + " compile configs/motions/walk.yaml -o " + dir.file("walk.xml") + " --summary", &out), 0) << out;
+  EXPECT_NE(out.find("total mass 70.000 kg"), std::string::npos) << out;
+  ASSERT_EQ(charsim::testing::RunCommand("cd " + dir.path().string() + " && mujoco-testxml walk.xml", &out), 0) << out;
+  EXPECT_NE(out.find("Comparison of original and saved model"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace charsim
