@@ -46,19 +46,6 @@ Vector3d ClampNorm(const Vector3d& v, double max) {
   return n > max ? Vector3d(v * (max / n)) : v;
 }
 
-// Lowest world z of geom g in `d` (spheres, capsules, boxes).
-double GeomLowest(const mjModel* m, const mjData* d, int g) {
-  const double* xm = d->geom_xmat + 9 * g;
-  const double* sz = m->geom_size + 3 * g;
-  const double z = d->geom_xpos[3 * g + 2];
-  switch (m->geom_type[g]) {
-    case mjGEOM_SPHERE: return z - sz[0];
-    case mjGEOM_CAPSULE: return z - std::abs(xm[8]) * sz[1] - sz[0];
-    case mjGEOM_BOX: return z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2];
-    default: return z;
-  }
-}
-
 }  // namespace
 
 nlohmann::ordered_json YamlToJson(const YAML::Node& node) {
@@ -432,7 +419,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
               const mjContact& con = d->contact[ci];
               const int body_geom = con.geom1 == ground_geom ? con.geom2 : con.geom1;
               held_contact = ci;
-              held = GeomLowest(m, ref_data.get(), body_geom) <= kHoldHeight;
+              held = sim::GeomLowestPoint(m, ref_data.get(), body_geom) <= kHoldHeight;
             }
             if (!held) continue;
             // The row, dense (MuJoCo stores it sparse for larger models).
@@ -520,7 +507,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       if (other < 0) continue;
       max_penetration = std::max(max_penetration, -con.dist);
       const int body = m->geom_bodyid[other];
-      if (!fell && GeomLowest(m, ref_data.get(), other) > tc.fall_contact_height) {
+      if (!fell && sim::GeomLowestPoint(m, ref_data.get(), other) > tc.fall_contact_height) {
         fell = true;
         fall_time = d->time;
       }

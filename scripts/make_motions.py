@@ -57,9 +57,16 @@ def squat():
              "Spine": [0, lean / 2, 0], "Chest": [0, lean / 2, 0],
              "LeftArm": [-80 + 50 * s, 0, -70 * s], "RightArm": [80 - 50 * s, 0, 70 * s]}
         return {"root_position": [0, ROOT_Y - drop, -back], "joints": j}
-    keys = []
-    for t, s in [(0.0, 0), (0.5, 0), (1.5, 1), (2.0, 1), (3.0, 0), (4.0, 0)]:
-        keys.append(dict(pose(s), time=t))
+    # Keys every 0.1 s along a smooth depth profile, so that interpolating between keys keeps
+    # the feet on the floor (sparse keys let the root spline dip below what the legs allow).
+    def depth(t):
+        if t <= 0.5 or t >= 3.5:
+            return 0.0
+        if 1.5 <= t <= 2.0:
+            return 1.0
+        u = (t - 0.5) if t < 1.5 else (3.5 - t) / 1.5
+        return 0.5 - 0.5 * math.cos(math.pi * min(1.0, u))
+    keys = [dict(pose(depth(i * 0.1)), time=i * 0.1) for i in range(41)]
     write("squat", "one slow half squat and back up, 4 s", keys)
 
 

@@ -203,6 +203,18 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
 
 }  // namespace
 
+double GeomLowestPoint(const mjModel* m, const mjData* d, int g) {
+  const double* xm = d->geom_xmat + 9 * g;
+  const double* sz = m->geom_size + 3 * g;
+  const double z = d->geom_xpos[3 * g + 2];
+  switch (m->geom_type[g]) {
+    case mjGEOM_SPHERE: return z - sz[0];
+    case mjGEOM_CAPSULE: return z - std::abs(xm[8]) * sz[1] - sz[0];
+    case mjGEOM_BOX: return z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2];
+    default: return z;
+  }
+}
+
 PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f) {
   PhysicsOptions p;
   p.timestep = ReadDouble(n["timestep"], f, "sim.timestep");
@@ -859,25 +871,25 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
   }
 
-  // Ground shift: the reference posture's lowest geom point touches z = 0.
+  // Ground shift: the lowest point any contact geom reaches over the clip (at most 500 evenly
+  // spread frames, the first included) touches z = 0. The first frame alone would put a clip that
+  // starts in the air (mid-jump, a cartwheel) on the ground and push its later frames below it.
   c.ground_shift_ = 0.0;
   MjDataPtr data(mj_makeData(m));
-  c.PostureToQpos(ref, nullptr, data->qpos);
-  mj_kinematics(m, data.get());
   double lowest = INFINITY;
-  for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_type[g] == mjGEOM_PLANE || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
-    const double* xm = data->geom_xmat + 9 * g;
-    const double* sz = m->geom_size + 3 * g;
-    const double z = data->geom_xpos[3 * g + 2];
-    double low = z;
-    switch (m->geom_type[g]) {
-      case mjGEOM_SPHERE: low = z - sz[0]; break;
-      case mjGEOM_CAPSULE: low = z - std::abs(xm[8]) * sz[1] - sz[0]; break;
-      case mjGEOM_BOX: low = z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2]; break;
-      default: break;
+  auto lowest_of = [&](const model::Posture& posture) {
+    c.PostureToQpos(posture, nullptr, data->qpos);
+    mj_kinematics(m, data.get());
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_type[g] == mjGEOM_PLANE || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+      lowest = std::min(lowest, GeomLowestPoint(m, data.get(), g));
     }
-    lowest = std::min(lowest, low);
+  };
+  lowest_of(ref);
+  if (has_frames) {
+    const int n = motion->num_frames();
+    const int stride = std::max(1, n / 500);
+    for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   return c;

@@ -80,7 +80,7 @@ class CompiledModel {
   double scale() const { return scale_; }
   // File axes to world axes.
   const Eigen::Matrix3d& R_WF() const { return R_WF_; }
-  // World height added to every posture so that the first frame's lowest point touches the ground.
+  // World height added to every posture so that the lowest point the clip reaches touches the ground.
   double ground_shift() const { return ground_shift_; }
   // Total DoF of the actuated joints (nu).
   int num_actuators() const { return model_->nu; }
@@ -126,6 +126,10 @@ std::optional<RoleGuess> RoleFromName(const std::string& name);
 // message carries MuJoCo's error).
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
                       const PhysicsOptions& physics, const model::Motion* motion);
+
+// Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
+// kinematics in `d`.
+double GeomLowestPoint(const mjModel* m, const mjData* d, int g);
 
 // A table of segments, roles, masses, DoF, limits and strength (`charsim compile --summary`).
 std::string Summary(const CompiledModel& compiled);

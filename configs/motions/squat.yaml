@@ -17,6 +17,58 @@ keys:
       Chest: [0, 0, 0]
       LeftArm: [-80, 0, 0]
       RightArm: [80, 0, 0]
+  - time: 0.1
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 0.2
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 0.3
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 0.4
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
   - time: 0.5
     root_position: [0, 0.95, 0]
     joints:
@@ -30,7 +82,176 @@ keys:
       Chest: [0, 0, 0]
       LeftArm: [-80, 0, 0]
       RightArm: [80, 0, 0]
+  - time: 0.6
+    root_position: [0, 0.9498, -0.002135]
+    joints:
+      LeftUpLeg: [0, -1.224, 0]
+      RightUpLeg: [0, -1.224, 0]
+      LeftLeg: 2.202
+      RightLeg: 2.202
+      LeftFoot: [0, -0.9789, 0]
+      RightFoot: [0, -0.9789, 0]
+      Spine: [0, 0.3671, 0]
+      Chest: [0, 0.3671, 0]
+      LeftArm: [-78.78, 0, -1.713]
+      RightArm: [78.78, 0, 1.713]
+  - time: 0.7
+    root_position: [0, 0.9477, -0.008312]
+    joints:
+      LeftUpLeg: [0, -4.775, 0]
+      RightUpLeg: [0, -4.775, 0]
+      LeftLeg: 8.594
+      RightLeg: 8.594
+      LeftFoot: [0, -3.82, 0]
+      RightFoot: [0, -3.82, 0]
+      Spine: [0, 1.432, 0]
+      Chest: [0, 1.432, 0]
+      LeftArm: [-75.23, 0, -6.684]
+      RightArm: [75.23, 0, 6.684]
+  - time: 0.8
+    root_position: [0, 0.9391, -0.01778]
+    joints:
+      LeftUpLeg: [0, -10.31, 0]
+      RightUpLeg: [0, -10.31, 0]
+      LeftLeg: 18.55
+      RightLeg: 18.55
+      LeftFoot: [0, -8.244, 0]
+      RightFoot: [0, -8.244, 0]
+      Spine: [0, 3.092, 0]
+      Chest: [0, 3.092, 0]
+      LeftArm: [-69.69, 0, -14.43]
+      RightArm: [69.69, 0, 14.43]
+  - time: 0.9
+    root_position: [0, 0.9195, -0.02917]
+    joints:
+      LeftUpLeg: [0, -17.27, 0]
+      RightUpLeg: [0, -17.27, 0]
+      LeftLeg: 31.09
+      RightLeg: 31.09
+      LeftFoot: [0, -13.82, 0]
+      RightFoot: [0, -13.82, 0]
+      Spine: [0, 5.182, 0]
+      Chest: [0, 5.182, 0]
+      LeftArm: [-62.73, 0, -24.18]
+      RightArm: [62.73, 0, 24.18]
+  - time: 1
+    root_position: [0, 0.8865, -0.04069]
+    joints:
+      LeftUpLeg: [0, -25, 0]
+      RightUpLeg: [0, -25, 0]
+      LeftLeg: 45
+      RightLeg: 45
+      LeftFoot: [0, -20, 0]
+      RightFoot: [0, -20, 0]
+      Spine: [0, 7.5, 0]
+      Chest: [0, 7.5, 0]
+      LeftArm: [-55, 0, -35]
+      RightArm: [55, 0, 35]
+  - time: 1.1
+    root_position: [0, 0.8423, -0.05058]
+    joints:
+      LeftUpLeg: [0, -32.73, 0]
+      RightUpLeg: [0, -32.73, 0]
+      LeftLeg: 58.91
+      RightLeg: 58.91
+      LeftFoot: [0, -26.18, 0]
+      RightFoot: [0, -26.18, 0]
+      Spine: [0, 9.818, 0]
+      Chest: [0, 9.818, 0]
+      LeftArm: [-47.27, 0, -45.82]
+      RightArm: [47.27, 0, 45.82]
+  - time: 1.2
+    root_position: [0, 0.7933, -0.05773]
+    joints:
+      LeftUpLeg: [0, -39.69, 0]
+      RightUpLeg: [0, -39.69, 0]
+      LeftLeg: 71.45
+      RightLeg: 71.45
+      LeftFoot: [0, -31.76, 0]
+      RightFoot: [0, -31.76, 0]
+      Spine: [0, 11.91, 0]
+      Chest: [0, 11.91, 0]
+      LeftArm: [-40.31, 0, -55.57]
+      RightArm: [40.31, 0, 55.57]
+  - time: 1.3
+    root_position: [0, 0.7487, -0.06202]
+    joints:
+      LeftUpLeg: [0, -45.23, 0]
+      RightUpLeg: [0, -45.23, 0]
+      LeftLeg: 81.41
+      RightLeg: 81.41
+      LeftFoot: [0, -36.18, 0]
+      RightFoot: [0, -36.18, 0]
+      Spine: [0, 13.57, 0]
+      Chest: [0, 13.57, 0]
+      LeftArm: [-34.77, 0, -63.32]
+      RightArm: [34.77, 0, 63.32]
+  - time: 1.4
+    root_position: [0, 0.7175, -0.06406]
+    joints:
+      LeftUpLeg: [0, -48.78, 0]
+      RightUpLeg: [0, -48.78, 0]
+      LeftLeg: 87.8
+      RightLeg: 87.8
+      LeftFoot: [0, -39.02, 0]
+      RightFoot: [0, -39.02, 0]
+      Spine: [0, 14.63, 0]
+      Chest: [0, 14.63, 0]
+      LeftArm: [-31.22, 0, -68.29]
+      RightArm: [31.22, 0, 68.29]
   - time: 1.5
+    root_position: [0, 0.7064, -0.06462]
+    joints:
+      LeftUpLeg: [0, -50, 0]
+      RightUpLeg: [0, -50, 0]
+      LeftLeg: 90
+      RightLeg: 90
+      LeftFoot: [0, -40, 0]
+      RightFoot: [0, -40, 0]
+      Spine: [0, 15, 0]
+      Chest: [0, 15, 0]
+      LeftArm: [-30, 0, -70]
+      RightArm: [30, 0, 70]
+  - time: 1.6
+    root_position: [0, 0.7064, -0.06462]
+    joints:
+      LeftUpLeg: [0, -50, 0]
+      RightUpLeg: [0, -50, 0]
+      LeftLeg: 90
+      RightLeg: 90
+      LeftFoot: [0, -40, 0]
+      RightFoot: [0, -40, 0]
+      Spine: [0, 15, 0]
+      Chest: [0, 15, 0]
+      LeftArm: [-30, 0, -70]
+      RightArm: [30, 0, 70]
+  - time: 1.7
+    root_position: [0, 0.7064, -0.06462]
+    joints:
+      LeftUpLeg: [0, -50, 0]
+      RightUpLeg: [0, -50, 0]
+      LeftLeg: 90
+      RightLeg: 90
+      LeftFoot: [0, -40, 0]
+      RightFoot: [0, -40, 0]
+      Spine: [0, 15, 0]
+      Chest: [0, 15, 0]
+      LeftArm: [-30, 0, -70]
+      RightArm: [30, 0, 70]
+  - time: 1.8
+    root_position: [0, 0.7064, -0.06462]
+    joints:
+      LeftUpLeg: [0, -50, 0]
+      RightUpLeg: [0, -50, 0]
+      LeftLeg: 90
+      RightLeg: 90
+      LeftFoot: [0, -40, 0]
+      RightFoot: [0, -40, 0]
+      Spine: [0, 15, 0]
+      Chest: [0, 15, 0]
+      LeftArm: [-30, 0, -70]
+      RightArm: [30, 0, 70]
+  - time: 1.9
     root_position: [0, 0.7064, -0.06462]
     joints:
       LeftUpLeg: [0, -50, 0]
@@ -56,7 +277,241 @@ keys:
       Chest: [0, 15, 0]
       LeftArm: [-30, 0, -70]
       RightArm: [30, 0, 70]
+  - time: 2.1
+    root_position: [0, 0.7114, -0.06438]
+    joints:
+      LeftUpLeg: [0, -49.45, 0]
+      RightUpLeg: [0, -49.45, 0]
+      LeftLeg: 89.02
+      RightLeg: 89.02
+      LeftFoot: [0, -39.56, 0]
+      RightFoot: [0, -39.56, 0]
+      Spine: [0, 14.84, 0]
+      Chest: [0, 14.84, 0]
+      LeftArm: [-30.55, 0, -69.24]
+      RightArm: [30.55, 0, 69.24]
+  - time: 2.2
+    root_position: [0, 0.7259, -0.06358]
+    joints:
+      LeftUpLeg: [0, -47.84, 0]
+      RightUpLeg: [0, -47.84, 0]
+      LeftLeg: 86.11
+      RightLeg: 86.11
+      LeftFoot: [0, -38.27, 0]
+      RightFoot: [0, -38.27, 0]
+      Spine: [0, 14.35, 0]
+      Chest: [0, 14.35, 0]
+      LeftArm: [-32.16, 0, -66.97]
+      RightArm: [32.16, 0, 66.97]
+  - time: 2.3
+    root_position: [0, 0.7487, -0.06202]
+    joints:
+      LeftUpLeg: [0, -45.23, 0]
+      RightUpLeg: [0, -45.23, 0]
+      LeftLeg: 81.41
+      RightLeg: 81.41
+      LeftFoot: [0, -36.18, 0]
+      RightFoot: [0, -36.18, 0]
+      Spine: [0, 13.57, 0]
+      Chest: [0, 13.57, 0]
+      LeftArm: [-34.77, 0, -63.32]
+      RightArm: [34.77, 0, 63.32]
+  - time: 2.4
+    root_position: [0, 0.7775, -0.05946]
+    joints:
+      LeftUpLeg: [0, -41.73, 0]
+      RightUpLeg: [0, -41.73, 0]
+      LeftLeg: 75.11
+      RightLeg: 75.11
+      LeftFoot: [0, -33.38, 0]
+      RightFoot: [0, -33.38, 0]
+      Spine: [0, 12.52, 0]
+      Chest: [0, 12.52, 0]
+      LeftArm: [-38.27, 0, -58.42]
+      RightArm: [38.27, 0, 58.42]
+  - time: 2.5
+    root_position: [0, 0.8096, -0.05568]
+    joints:
+      LeftUpLeg: [0, -37.5, 0]
+      RightUpLeg: [0, -37.5, 0]
+      LeftLeg: 67.5
+      RightLeg: 67.5
+      LeftFoot: [0, -30, 0]
+      RightFoot: [0, -30, 0]
+      Spine: [0, 11.25, 0]
+      Chest: [0, 11.25, 0]
+      LeftArm: [-42.5, 0, -52.5]
+      RightArm: [42.5, 0, 52.5]
+  - time: 2.6
+    root_position: [0, 0.8423, -0.05058]
+    joints:
+      LeftUpLeg: [0, -32.73, 0]
+      RightUpLeg: [0, -32.73, 0]
+      LeftLeg: 58.91
+      RightLeg: 58.91
+      LeftFoot: [0, -26.18, 0]
+      RightFoot: [0, -26.18, 0]
+      Spine: [0, 9.818, 0]
+      Chest: [0, 9.818, 0]
+      LeftArm: [-47.27, 0, -45.82]
+      RightArm: [47.27, 0, 45.82]
+  - time: 2.7
+    root_position: [0, 0.8728, -0.04424]
+    joints:
+      LeftUpLeg: [0, -27.61, 0]
+      RightUpLeg: [0, -27.61, 0]
+      LeftLeg: 49.7
+      RightLeg: 49.7
+      LeftFoot: [0, -22.09, 0]
+      RightFoot: [0, -22.09, 0]
+      Spine: [0, 8.284, 0]
+      Chest: [0, 8.284, 0]
+      LeftArm: [-52.39, 0, -38.66]
+      RightArm: [52.39, 0, 38.66]
+  - time: 2.8
+    root_position: [0, 0.899, -0.03695]
+    joints:
+      LeftUpLeg: [0, -22.39, 0]
+      RightUpLeg: [0, -22.39, 0]
+      LeftLeg: 40.3
+      RightLeg: 40.3
+      LeftFoot: [0, -17.91, 0]
+      RightFoot: [0, -17.91, 0]
+      Spine: [0, 6.716, 0]
+      Chest: [0, 6.716, 0]
+      LeftArm: [-57.61, 0, -31.34]
+      RightArm: [57.61, 0, 31.34]
+  - time: 2.9
+    root_position: [0, 0.9195, -0.02917]
+    joints:
+      LeftUpLeg: [0, -17.27, 0]
+      RightUpLeg: [0, -17.27, 0]
+      LeftLeg: 31.09
+      RightLeg: 31.09
+      LeftFoot: [0, -13.82, 0]
+      RightFoot: [0, -13.82, 0]
+      Spine: [0, 5.182, 0]
+      Chest: [0, 5.182, 0]
+      LeftArm: [-62.73, 0, -24.18]
+      RightArm: [62.73, 0, 24.18]
   - time: 3
+    root_position: [0, 0.934, -0.02145]
+    joints:
+      LeftUpLeg: [0, -12.5, 0]
+      RightUpLeg: [0, -12.5, 0]
+      LeftLeg: 22.5
+      RightLeg: 22.5
+      LeftFoot: [0, -10, 0]
+      RightFoot: [0, -10, 0]
+      Spine: [0, 3.75, 0]
+      Chest: [0, 3.75, 0]
+      LeftArm: [-67.5, 0, -17.5]
+      RightArm: [67.5, 0, 17.5]
+  - time: 3.1
+    root_position: [0, 0.943, -0.01433]
+    joints:
+      LeftUpLeg: [0, -8.272, 0]
+      RightUpLeg: [0, -8.272, 0]
+      LeftLeg: 14.89
+      RightLeg: 14.89
+      LeftFoot: [0, -6.617, 0]
+      RightFoot: [0, -6.617, 0]
+      Spine: [0, 2.482, 0]
+      Chest: [0, 2.482, 0]
+      LeftArm: [-71.73, 0, -11.58]
+      RightArm: [71.73, 0, 11.58]
+  - time: 3.2
+    root_position: [0, 0.9477, -0.008312]
+    joints:
+      LeftUpLeg: [0, -4.775, 0]
+      RightUpLeg: [0, -4.775, 0]
+      LeftLeg: 8.594
+      RightLeg: 8.594
+      LeftFoot: [0, -3.82, 0]
+      RightFoot: [0, -3.82, 0]
+      Spine: [0, 1.432, 0]
+      Chest: [0, 1.432, 0]
+      LeftArm: [-75.23, 0, -6.684]
+      RightArm: [75.23, 0, 6.684]
+  - time: 3.3
+    root_position: [0, 0.9495, -0.00377]
+    joints:
+      LeftUpLeg: [0, -2.161, 0]
+      RightUpLeg: [0, -2.161, 0]
+      LeftLeg: 3.89
+      RightLeg: 3.89
+      LeftFoot: [0, -1.729, 0]
+      RightFoot: [0, -1.729, 0]
+      Spine: [0, 0.6484, 0]
+      Chest: [0, 0.6484, 0]
+      LeftArm: [-77.84, 0, -3.026]
+      RightArm: [77.84, 0, 3.026]
+  - time: 3.4
+    root_position: [0, 0.95, -0.0009535]
+    joints:
+      LeftUpLeg: [0, -0.5463, 0]
+      RightUpLeg: [0, -0.5463, 0]
+      LeftLeg: 0.9834
+      RightLeg: 0.9834
+      LeftFoot: [0, -0.437, 0]
+      RightFoot: [0, -0.437, 0]
+      Spine: [0, 0.1639, 0]
+      Chest: [0, 0.1639, 0]
+      LeftArm: [-79.45, 0, -0.7648]
+      RightArm: [79.45, 0, 0.7648]
+  - time: 3.5
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 3.6
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 3.7
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 3.8
+    root_position: [0, 0.95, 0]
+    joints:
+      LeftUpLeg: [0, 0, 0]
+      RightUpLeg: [0, 0, 0]
+      LeftLeg: 0
+      RightLeg: 0
+      LeftFoot: [0, 0, 0]
+      RightFoot: [0, 0, 0]
+      Spine: [0, 0, 0]
+      Chest: [0, 0, 0]
+      LeftArm: [-80, 0, 0]
+      RightArm: [80, 0, 0]
+  - time: 3.9
     root_position: [0, 0.95, 0]
     joints:
       LeftUpLeg: [0, 0, 0]

@@ -1,5 +1,6 @@
 // Compiling skeletons to MuJoCo: our kinematics against MuJoCo's, config values in the model,
 // posture <-> qpos round trips, a standing smoke test, malformed character configs.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -286,7 +287,7 @@ TEST(Compile, UnknownNamesFallBackToGeometry) {
   model::RawSkeleton raw;
   for (int s = 0; s < named.skeleton.num_segments(); ++s) {
     model::RawSkeleton::Node n;
-    n.name = "b" + std::to_string(s);
+    n.name = fmt::format("b{}", s);  // ("b" + std::to_string(s) trips GCC 12's false -Wrestrict)
     n.parent = named.skeleton.parent_of(model::SegmentIndex(s)).value();
     n.offset = s == 0 ? named.skeleton.root_offset() : named.skeleton.joints()[s - 1].parent_attachment;
     if (s > 0) {
