@@ -48,6 +48,7 @@ struct TrackOptions {
   int threads = 0;
   bool quiet = false;
   bool stop_on_fall = false;
+  bool keep_partial = false;
   ConfigArgs config;
 };
 
@@ -75,8 +76,9 @@ int RunTrack(const TrackOptions& o) {
     wo.hint_frame_time = clip.motion.frame_time;
   }
   const bool diverged = result.report["status"] == "diverged";
-  if (!diverged) model::WriteBvhFile(o.output, clip.skeleton, clip.layout, result.motion, wo);
-  result.report["output"] = diverged ? nlohmann::ordered_json(nullptr) : nlohmann::ordered_json(o.output);
+  const bool write_bvh = !diverged || (o.keep_partial && result.motion.num_frames() > 0);
+  if (write_bvh) model::WriteBvhFile(o.output, clip.skeleton, clip.layout, result.motion, wo);
+  result.report["output"] = write_bvh ? nlohmann::ordered_json(o.output) : nlohmann::ordered_json(nullptr);
   WriteFileAtomically(o.report, [&](std::ostream& out) { out << result.report.dump(2) << "\n"; });
   if (!o.frames_csv.empty()) {
     WriteFileAtomically(o.frames_csv, [&](std::ostream& out) {
@@ -94,11 +96,13 @@ int RunTrack(const TrackOptions& o) {
         "max torque ratio {:.2f}, assist impulse {:.1f} N·s, foot skate {:.3f} m/s. {} steps in {:.2f} s wall ({:.2f}x real time). "
         "Wrote {} and {}.\n",
         input, r["duration_s"].get<double>(), r["frames"].get<int>(), r["tracker"].get<std::string>(), tc.character.mass,
-        diverged ? "The simulation DIVERGED; no BVH was written." : r["success"].get<bool>() ? "Tracked the whole clip without a fall;" : "",
+        diverged ? fmt::format("The simulation DIVERGED at {:.3f} s{}.", r["diverged_time_s"].get<double>(),
+                               write_bvh ? "; the frames before it were written (--keep-partial)" : "; no BVH was written")
+        : r["success"].get<bool>() ? std::string("Tracked the whole clip without a fall;") : std::string(""),
         r["fell"].get<bool>() ? fmt::format("Fell at {:.2f} s;", r["fall_time_s"].get<double>()) : "", r["mpjpe_m"].get<double>(),
         r["mpjpe_local_m"].get<double>(), r["root_pos_error_m"].get<double>(), r["max_torque_ratio"].get<double>(),
         r["assist_impulse_Ns"].get<double>(), r["foot_skate_m"].get<double>(), r["sim_steps"].get<long>(), r["wall_s"].get<double>(),
-        r["realtime_factor"].get<double>(), diverged ? "no BVH" : o.output, o.report);
+        r["realtime_factor"].get<double>(), write_bvh ? o.output : std::string("no BVH"), o.report);
   }
   return diverged ? 1 : 0;
 }
@@ -123,6 +127,7 @@ void AddSimCommands(CLI::App& app, int* exit_code) {
   c->add_option("--threads", tr->threads, "Worker threads (PD tracking is single-threaded; results never depend on it)");
   c->add_flag("--quiet", tr->quiet, "No summary and no progress");
   c->add_flag("--stop-on-fall", tr->stop_on_fall, "End the run at the first fall");
+  c->add_flag("--keep-partial", tr->keep_partial, "If the simulation diverges, still write the frames before it");
   AddConfigOptions(c, &tr->config);
   c->callback([tr, exit_code] { *exit_code = Guard([&] { return RunTrack(*tr); }); });
 

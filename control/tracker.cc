@@ -489,8 +489,9 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
     ++steps_done;
     if (tc.assist.enabled) assist_impulse += force_w.norm() * dt;
 
-    // Divergence: non-finite state or absurd velocity.
-    bool bad = false;
+    // Divergence: a MuJoCo state warning (bad qpos/qvel/qacc: MuJoCo resets the state and goes
+    // on), a non-finite state or an absurd velocity.
+    bool bad = d->warning[mjWARN_BADQPOS].number > 0 || d->warning[mjWARN_BADQVEL].number > 0 || d->warning[mjWARN_BADQACC].number > 0;
     for (int k = 0; k < nv && !bad; ++k) bad = !std::isfinite(d->qvel[k]) || std::abs(d->qvel[k]) > 1e4;
     for (int k = 0; k < nq && !bad; ++k) bad = !std::isfinite(d->qpos[k]);
     if (bad) {

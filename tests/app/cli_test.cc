@@ -104,3 +104,30 @@ TEST(Cli, CompiledMjcfLoadsInMujocoTestxml) {
 
 }  // namespace
 }  // namespace charsim
+
+namespace charsim {
+namespace {
+
+// Explicit PD at 50x gains and a 10 ms step diverges within a fraction of a second: the run stops
+// there, says so, exits 1 and writes the report but no BVH, unless --keep-partial.
+TEST(Cli, DivergenceStopsTheRunWithoutABvh) {
+  charsim::testing::TempDir dir;
+  const std::string run = Cli() + " track configs/motions/stand.yaml --set control.tracker=pd --set control.kp_scale=50 "
+                          "--set sim.timestep=0.01 --set control.rate=100 --report " + dir.file("r.json") + " -o " + dir.file("d.bvh");
+  std::string out;
+  EXPECT_EQ(charsim::testing::RunCommand(run, &out), 1) << out;
+  EXPECT_NE(out.find("The simulation DIVERGED at"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("d.bvh")));
+  const std::string report = charsim::testing::ReadText(dir.file("r.json"));
+  EXPECT_NE(report.find("\"status\": \"diverged\""), std::string::npos) << report;
+  EXPECT_NE(report.find("\"output\": null"), std::string::npos) << report;
+  EXPECT_EQ(charsim::testing::RunCommand(run + " --keep-partial", &out), 1) << out;
+  ASSERT_TRUE(std::filesystem::exists(dir.file("d.bvh")));
+  const std::string bvh = charsim::testing::ReadText(dir.file("d.bvh"));
+  const size_t frames_at = bvh.find("Frames: ");
+  ASSERT_NE(frames_at, std::string::npos);
+  EXPECT_LT(std::stoi(bvh.substr(frames_at + 8)), 91);  // fewer than the clip's frames
+}
+
+}  // namespace
+}  // namespace charsim
