@@ -41,17 +41,27 @@ void AddConfigOptions(CLI::App* cmd, ConfigArgs* args) {
   cmd->add_option("--set", args->sets, "Override one key: key.path=value (repeatable)");
 }
 
-YAML::Node BuildConfig(const ConfigArgs& args) {
+YAML::Node BuildConfig(const ConfigArgs& args, const ConfigValidator& validate) {
   YAML::Node config = DefaultConfig();
   if (!args.config_file.empty()) {
     MergeConfig(config, ParseYaml(ReadTextFile(args.config_file), args.config_file), args.config_file, "");
+    if (validate) validate(config, args.config_file);
   }
   if (!args.character_file.empty()) {
     MergeConfig(config["character"], ParseYaml(ReadTextFile(args.character_file), args.character_file),
                 args.character_file, "character");
+    if (validate) validate(config, args.character_file);
   }
   for (const std::string& s : args.sets) SetConfigValue(config, s);
+  // --set values may depend on each other (a timestep and a control rate): checked together.
+  if (validate && !args.sets.empty()) validate(config, "--set");
   return config;
+}
+
+std::string CharacterSource(const ConfigArgs& args) {
+  if (!args.character_file.empty()) return args.character_file;
+  if (!args.config_file.empty()) return args.config_file;
+  return "config";
 }
 
 }  // namespace charsim::app

@@ -27,6 +27,11 @@ struct ConfigArgs {
 };
 void AddConfigOptions(CLI::App* cmd, ConfigArgs* args);
 // defaults.yaml, then --config FILE, then --character FILE (under `character`), then each --set.
-YAML::Node BuildConfig(const ConfigArgs& args);
+// `validate` (may be null) is called after each stage with the tree and the stage's name, so that
+// a bad value is reported against the file or --set that brought it.
+using ConfigValidator = std::function<void(const YAML::Node&, const std::string&)>;
+YAML::Node BuildConfig(const ConfigArgs& args, const ConfigValidator& validate = nullptr);
+// The file that last set character values (--character, else --config), for error messages.
+std::string CharacterSource(const ConfigArgs& args);
 
 }  // namespace charsim::app

@@ -27,9 +27,20 @@ struct CompileOptions {
   ConfigArgs config;
 };
 
+// Checks the config after each stage of BuildConfig, naming that stage's file in errors.
+void ValidateTrackConfig(const YAML::Node& config, const std::string& source) {
+  try {
+    (void)control::ReadTrackConfig(config, source);
+  } catch (const InputError& e) {
+    if (source.rfind("--set", 0) != 0) throw;
+    throw InputError(e.file(), 0, e.message());  // a one-line --set value has no line worth naming
+  }
+}
+
 int RunCompile(const CompileOptions& o) {
-  const YAML::Node config = BuildConfig(o.config);
-  const control::TrackConfig tc = control::ReadTrackConfig(config);
+  const YAML::Node config = BuildConfig(o.config, ValidateTrackConfig);
+  control::TrackConfig tc = control::ReadTrackConfig(config);
+  tc.character.source = CharacterSource(o.config);
   const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
   const sim::CompiledModel compiled = sim::Compile(clip.skeleton, clip.units, tc.character, tc.physics, &clip.motion);
   if (!o.output.empty()) {
@@ -54,7 +65,7 @@ struct TrackOptions {
 
 int RunTrack(const TrackOptions& o) {
   const std::string input = o.input.empty() ? kDefaultMotion : o.input;
-  YAML::Node config = BuildConfig(o.config);
+  YAML::Node config = BuildConfig(o.config, ValidateTrackConfig);
   if (o.stop_on_fall) config["output"]["stop_on_fall"] = true;
   const control::TrackConfig tc = control::ReadTrackConfig(config);
   const model::Clip clip = LoadClip(input, tc.character.unit, tc.character.up);
@@ -69,7 +80,7 @@ int RunTrack(const TrackOptions& o) {
     if (wall < 1.0 && t < total) return;
     std::cerr << fmt::format("\rtracking {:6.2f}/{:.2f} s  ({:.2f}x real time)", t, total, wall > 0 ? t / wall : 0.0) << (t >= total ? "\n" : "") << std::flush;
   };
-  control::TrackResult result = control::Track(clip, config, progress);
+  control::TrackResult result = control::Track(clip, config, progress, nullptr, CharacterSource(o.config));
   model::BvhWriteOptions wo;
   if (!clip.raw_channels.empty()) {
     wo.hint_channels = &clip.raw_channels;

@@ -74,8 +74,8 @@ nlohmann::ordered_json YamlToJson(const YAML::Node& node) {
   return nullptr;
 }
 
-TrackConfig ReadTrackConfig(const YAML::Node& config) {
-  const std::string f = "config";
+TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source) {
+  const std::string& f = source;
   TrackConfig c;
   c.physics = sim::ReadPhysicsOptions(config["sim"], f);
   c.character = sim::ReadCharacterConfig(config["character"], f);
@@ -125,9 +125,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config) {
   return c;
 }
 
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress, TrackLog* log) {
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress, TrackLog* log,
+                  const std::string& character_source) {
   const auto wall_start = std::chrono::steady_clock::now();
-  const TrackConfig tc = ReadTrackConfig(config);
+  TrackConfig tc = ReadTrackConfig(config);
+  tc.character.source = character_source;
   if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
 
   model::Units units = clip.units;

@@ -54,7 +54,8 @@ struct TrackConfig {
 };
 
 // Reads and checks the effective config (see configs/defaults.yaml).
-TrackConfig ReadTrackConfig(const YAML::Node& config);
+// `source` names the config in error messages (a file, "--set key", or "config").
+TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source = "config");
 
 // What a track job produced.
 struct TrackResult {
@@ -82,8 +83,10 @@ struct TrackLog {
 // sim.timestep with the controller at control.rate, the reference sampled at the exact time.
 // Throws InputError for bad config values; never throws inside the step loop.
 // `log` (may be null) receives what a replay needs.
+// `character_source` names the file that set the character's joint overrides, for errors found
+// only once the skeleton is known (a pattern that names no joint).
 TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress = nullptr,
-                  TrackLog* log = nullptr);
+                  TrackLog* log = nullptr, const std::string& character_source = "config");
 
 // The YAML tree as JSON (numbers and booleans typed), for reports.
 nlohmann::ordered_json YamlToJson(const YAML::Node& node);

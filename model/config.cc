@@ -103,11 +103,11 @@ void MergeConfig(YAML::Node base, const YAML::Node& overlay, const std::string& 
         MergeConfig(target, kv.second, file, full);
       } else {
         CheckAgainst(target, kv.second, file, full);
-        base[key] = YAML::Clone(kv.second);
+        base[key] = kv.second;  // shared, not cloned: a clone loses the file line marks
       }
     } else if (star) {
       CheckAgainst(star, kv.second, file, full);
-      base[key] = YAML::Clone(kv.second);
+      base[key] = kv.second;  // shared, not cloned: a clone loses the file line marks
     } else {
       const std::string near = NearestName(key, keys);
       throw InputError(file, LineOf(kv.first),

@@ -24,7 +24,7 @@ if(CHARSIM_BUILD_SIM)
   charsim_test(control_tests integration control/track_test.cc)
   add_dependencies(control_tests charsim)
 endif()
-charsim_test(app_tests integration app/cli_test.cc app/interop_test.cc app/experiment_test.cc)
+charsim_test(app_tests integration app/cli_test.cc app/interop_test.cc app/experiment_test.cc app/errors_test.cc)
 add_dependencies(app_tests charsim)
 
 # make install gives a package that another project finds with find_package(charsim).

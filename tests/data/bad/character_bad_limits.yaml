@@ -1,0 +1,2 @@
+joints:
+  LeftLeg: {limits: [[90, 10]]}

@@ -1,0 +1,2 @@
+joints:
+  LeftKnee: {dof: hinge}

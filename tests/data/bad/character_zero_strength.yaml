@@ -1,0 +1,2 @@
+roles:
+  thigh: {strength: 0}

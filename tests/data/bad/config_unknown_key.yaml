@@ -1,0 +1,2 @@
+control:
+  kp_scal: 2

@@ -1,0 +1,2 @@
+sim:
+  timestep: fast

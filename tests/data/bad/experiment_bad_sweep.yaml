@@ -1,0 +1,3 @@
+motions: [../../../configs/motions/stand.yaml]
+sweep:
+  control.kpscale: [1, 2]

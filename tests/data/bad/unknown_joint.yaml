@@ -1,0 +1,3 @@
+skeleton: ../../../configs/skeletons/human.yaml
+keys:
+  - {time: 0, joints: {LeftKnee: 30}}
