@@ -131,3 +131,29 @@ TEST(Cli, DivergenceStopsTheRunWithoutABvh) {
 
 }  // namespace
 }  // namespace charsim
+
+namespace charsim {
+namespace {
+
+// A run killed while it writes leaves no half-written output under the output's name: outputs go
+// to a temporary name and are renamed when complete.
+TEST(Cli, AKilledRunLeavesNoHalfWrittenOutput) {
+  charsim::testing::TempDir dir;
+  // The keyframed walk resampled at 1000 Hz: a large BVH whose writing takes a while.
+  const std::string big = dir.file("big.bvh");
+  std::string out;
+  ASSERT_EQ(charsim::testing::RunCommand(Cli() + " convert configs/motions/walk.yaml " + big + " --fps 1000", &out), 0) << out;
+  for (int delay_ms : {5, 20, 60}) {
+    const std::string target = dir.file("copy.bvh");
+    std::filesystem::remove(target);
+    charsim::testing::RunCommand("(" + Cli() + " convert " + big + " " + target + " --fps 2000 & pid=$!; sleep " +
+                                 std::to_string(delay_ms / 1000.0) + "; kill -9 $pid; wait $pid) 2>/dev/null");
+    if (std::filesystem::exists(target)) {
+      // Finished before the kill: then it must be complete and readable.
+      EXPECT_EQ(charsim::testing::RunCommand(Cli() + " info " + target, &out), 0) << out;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace charsim

@@ -236,3 +236,23 @@ TEST(Bvh, WriterKeepsCurvesContinuousWithoutHints) {
 
 }  // namespace
 }  // namespace charsim::model
+
+namespace charsim::model {
+namespace {
+
+TEST(Bvh, AMillionJointsAreRefusedEarly) {
+  // Only the first 10 001 joints are ever read: the header is refused before the rest is parsed.
+  std::string text = "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n";
+  for (int i = 0; i < 20000; ++i) text += "JOINT j" + std::to_string(i) + "\n{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n}\n";
+  text += "}\nMOTION\nFrames: 0\nFrame Time: 0.1\n";
+  std::istringstream in(text);
+  try {
+    ReadBvh(in, "many.bvh");
+    FAIL() << "expected an error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("too many joints: more than 10000 are not supported"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace charsim::model
