@@ -13,6 +13,7 @@ option(CHARSIM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CHARSIM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(CHARSIM_BUILD_SIM "Build sim/, control/ and the track job (needs MuJoCo)" ON)
 option(CHARSIM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CHARSIM_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 message(STATUS "charsim ${PROJECT_VERSION}: build type ${CMAKE_BUILD_TYPE}, tests ${CHARSIM_BUILD_TESTS}, "
                "bench ${CHARSIM_BUILD_BENCH}, sim ${CHARSIM_BUILD_SIM}, sanitize ${CHARSIM_SANITIZE}")
 
@@ -20,6 +21,9 @@ add_compile_options(-Wall -Wextra)
 if(CHARSIM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(CHARSIM_BUILD_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -48,6 +52,9 @@ if(CHARSIM_BUILD_TESTS)
 endif()
 if(CHARSIM_BUILD_BENCH)
   add_subdirectory(bench)
+endif()
+if(CHARSIM_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # Package config so that another project can find_package(charsim) and link charsim::model.

@@ -3,7 +3,7 @@ BUILD_DIR ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: deps configure build demo test test-all test-sanitize bench install clean
+.PHONY: deps configure build demo test test-all test-sanitize fuzz bench install clean
 
 deps:
 	@bash scripts/install-deps.sh
@@ -29,6 +29,11 @@ test-sanitize: deps
 	@cmake --build build-sanitize -j $(JOBS)
 	@cd build-sanitize && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
 
+# libFuzzer targets for the BVH, keyframe and config readers (clang), each run FUZZ_SECONDS.
+FUZZ_SECONDS ?= 60
+fuzz:
+	@bash scripts/fuzz.sh $(FUZZ_SECONDS)
+
 bench: build
 	@bash scripts/bench.sh $(BUILD_DIR)
 
@@ -36,4 +41,4 @@ install: build
 	@cmake --install $(BUILD_DIR) $(if $(PREFIX),--prefix $(PREFIX),)
 
 clean:
-	@rm -rf $(BUILD_DIR) build-sanitize
+	@rm -rf $(BUILD_DIR) build-sanitize build-fuzz

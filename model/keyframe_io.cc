@@ -132,8 +132,10 @@ Clip ReadSkeletonYaml(const std::string& path) {
   return clip;
 }
 
-Clip ReadKeyframes(const std::string& path) {
-  const YAML::Node root = ParseYaml(ReadTextFile(path), path);
+Clip ReadKeyframes(const std::string& path) { return ParseKeyframes(ReadTextFile(path), path); }
+
+Clip ParseKeyframes(const std::string& text, const std::string& path) {
+  const YAML::Node root = ParseYaml(text, path);
   CheckKeys(root, {"name", "skeleton", "fps", "root_interpolation", "keys", "description"}, path, "the keyframe file");
   if (!root["skeleton"]) throw InputError(path, LineOf(root), "expected a 'skeleton' (skeleton YAML or BVH)");
   const std::string skel_path = Resolve(path, ReadString(root["skeleton"], path, "skeleton"));

@@ -42,6 +42,8 @@ Clip ReadSkeletonYaml(const std::string& path);
 // at `fps`, `layout` the skeleton's (a BVH skeleton's own layout). Throws InputError naming file,
 // line and key.
 Clip ReadKeyframes(const std::string& path);
+// As ReadKeyframes, from YAML text; `path` names it in errors and resolves the skeleton path.
+Clip ParseKeyframes(const std::string& text, const std::string& path);
 
 // Reads a BVH (.bvh) or keyframe YAML (.yaml, .yml) file, by extension. Embedded files
 // ("configs/motions/walk.yaml") are found when no file of that name exists on disk.

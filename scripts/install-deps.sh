@@ -10,6 +10,11 @@ packages=(
   libcli11-dev nlohmann-json3-dev libfmt-dev
 )
 
+# `install-deps.sh --fuzz` adds clang and its fuzzer/sanitizer runtimes for `make fuzz`.
+if [ "${1:-}" = "--fuzz" ]; then
+  packages+=(clang-14 libclang-rt-14-dev)
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
