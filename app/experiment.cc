@@ -150,8 +150,10 @@ void PrintSummary(const std::vector<nlohmann::ordered_json>& rows, const std::ve
 
 }  // namespace
 
-Experiment LoadExperiment(const std::string& path) {
-  const YAML::Node root = ParseYaml(ReadTextFile(path), path);
+Experiment LoadExperiment(const std::string& path) { return ParseExperiment(ReadTextFile(path), path); }
+
+Experiment ParseExperiment(const std::string& text, const std::string& path) {
+  const YAML::Node root = ParseYaml(text, path);
   CheckKeys(root, {"motions", "base", "sweep", "zip", "seeds", "output", "description"}, path, "the experiment");
   const fs::path base_dir = fs::path(path).parent_path();
   Experiment e;

@@ -34,6 +34,8 @@ struct Experiment {
 // equal lengths, paired), `seeds` (list), `output` (folder). Every key, and every swept value
 // against the config schema, is checked before anything runs; throws InputError naming the key path.
 Experiment LoadExperiment(const std::string& path);
+// As LoadExperiment, from YAML text; `path` names it in errors and anchors relative paths.
+Experiment ParseExperiment(const std::string& text, const std::string& path);
 
 struct ExperimentOptions {
   int jobs = 0;        // runs at once; 0: the machine's cores

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `make fuzz FUZZ_SECONDS=N`: builds the libFuzzer targets with clang (ASan + UBSan) in
+# `make fuzz FUZZ_SECONDS=N`: builds the libFuzzer targets (BVH, keyframe, config, experiment) with clang (ASan + UBSan) in
 # build-fuzz/ and runs each for N seconds on a fresh corpus seeded with ../shared/mocap (edge files
 # and the first 20 kB of each train clip, when present), tests/data/bad and the project's configs.
 # A crash, a leak, a sanitizer report or an input (at most 64 kB) slower than 2 s fails the run.
@@ -8,16 +8,17 @@ seconds="${1:-60}"
 bash scripts/install-deps.sh --fuzz
 cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCHARSIM_SANITIZE=ON \
   -DCHARSIM_BUILD_FUZZ=ON -DCHARSIM_BUILD_TESTS=OFF -DCHARSIM_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j "$(nproc)" --target bvh_fuzz keyframe_fuzz config_fuzz
+cmake --build build-fuzz -j "$(nproc)" --target bvh_fuzz keyframe_fuzz config_fuzz experiment_fuzz
 corpus=build-fuzz/corpus
 rm -rf "$corpus"
-mkdir -p "$corpus"/bvh "$corpus"/keyframe "$corpus"/config
+mkdir -p "$corpus"/bvh "$corpus"/keyframe "$corpus"/config "$corpus"/experiment
 for f in ../shared/mocap/edge/*.bvh; do [ -f "$f" ] && cp "$f" "$corpus/bvh/"; done
 for f in ../shared/mocap/train/*.bvh; do [ -f "$f" ] && head -c 20000 "$f" > "$corpus/bvh/head_$(basename "$f")"; done
 cp tests/data/bad/*.bvh "$corpus/bvh/"
 cp configs/motions/*.yaml tests/data/bad/*.yaml "$corpus/keyframe/"
 cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/data/bad/*.yaml "$corpus/config/"
-for target in bvh keyframe config; do
+cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
+for target in bvh keyframe config experiment; do
   echo "fuzz: $target for ${seconds} s"
   "build-fuzz/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
     -print_final_stats=1 "$corpus/$target" 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" || true
