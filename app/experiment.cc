@@ -44,14 +44,17 @@ std::vector<std::string> ExpandMotion(const std::string& pattern, const fs::path
   p = p.lexically_normal();
   const std::string name = p.filename().string();
   if (name.find_first_of("*?") == std::string::npos) {
-    if (!fs::exists(p) && !FindEmbedded(pattern)) throw InputError(file, line, "motion '" + pattern + "' does not exist");
-    return {fs::exists(p) ? p.string() : pattern};
+    std::error_code ec;  // (the throwing overload fails on names the OS rejects, e.g. too long)
+    const bool on_disk = fs::exists(p, ec);
+    if (!on_disk && !FindEmbedded(pattern)) throw InputError(file, line, "motion '" + pattern + "' does not exist");
+    return {on_disk ? p.string() : pattern};
   }
   std::vector<std::string> out;
   std::error_code ec;
   if (fs::is_directory(p.parent_path(), ec)) {
-    for (const auto& e : fs::directory_iterator(p.parent_path())) {
-      if (e.is_regular_file() && sim::GlobMatch(name, e.path().filename().string())) out.push_back(e.path().string());
+    for (fs::directory_iterator it(p.parent_path(), ec), end; !ec && it != end; it.increment(ec)) {
+      std::error_code type_ec;
+      if (it->is_regular_file(type_ec) && sim::GlobMatch(name, it->path().filename().string())) out.push_back(it->path().string());
     }
   }
   std::sort(out.begin(), out.end());
@@ -305,7 +308,8 @@ int RunExperiment(const Experiment& experiment, const ExperimentOptions& options
       try {
         fs::create_directories(run_dir);
         const std::string report_path = run_dir + "/report.json";
-        if (options.resume && fs::exists(report_path)) {
+        std::error_code ec;
+        if (options.resume && fs::exists(report_path, ec)) {
           std::ifstream in(report_path);
           const nlohmann::ordered_json old = nlohmann::ordered_json::parse(in, nullptr, false);
           if (!old.is_discarded() && old.value("config_hash", "") == hash) {

@@ -221,7 +221,8 @@ Clip ReadMotionFile(const std::string& path, const BvhReadOptions& bvh_options) 
   const std::string lower = Lower(path);
   if (EndsWith(lower, ".yaml") || EndsWith(lower, ".yml")) return ReadKeyframes(path);
   if (EndsWith(lower, ".bvh")) {
-    if (std::filesystem::exists(path)) return ReadBvhFile(path, bvh_options);
+    std::error_code ec;
+    if (std::filesystem::exists(path, ec)) return ReadBvhFile(path, bvh_options);
     if (auto embedded = FindEmbedded(path)) {
       std::istringstream in{std::string(*embedded)};
       return ReadBvh(in, path, bvh_options, embedded->size());

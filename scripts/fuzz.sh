@@ -22,7 +22,10 @@ for target in bvh keyframe config experiment; do
   echo "fuzz: $target for ${seconds} s"
   "build-fuzz/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
     -print_final_stats=1 "$corpus/$target" 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" || true
-  # libFuzzer writes crash-*/leak-*/timeout-* files for its findings.
-  if ls crash-* leak-* timeout-* oom-* >/dev/null 2>&1; then echo "fuzz: $target found a failing input" >&2; exit 1; fi
+  # libFuzzer writes crash-*/leak-*/timeout-*/oom-* files for its findings.
+  if [ -n "$(find . -maxdepth 1 \( -name 'crash-*' -o -name 'leak-*' -o -name 'timeout-*' -o -name 'oom-*' \) -print -quit)" ]; then
+    echo "fuzz: $target found a failing input:" crash-* leak-* timeout-* oom-* >&2
+    exit 1
+  fi
 done
 echo "fuzz: no findings"
