@@ -241,11 +241,9 @@ void CompiledModel::PostureToQpos(const model::Posture& posture, const double* h
   Eigen::Vector3d p = posture.root_position;
   Eigen::Quaterniond q = posture.root_orientation;
   if (sim_root_ != 0) {
-    std::vector<int> chain;
-    for (int s = sim_root_; s != 0; s = skeleton_.parent_of(model::SegmentIndex(s)).value()) chain.push_back(s);
     const bool translated = posture.joint_translations.size() == posture.joint_rotations.size() && !posture.joint_translations.empty();
-    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
-      const int j = *it - 1;
+    for (const int s : root_chain_) {
+      const int j = s - 1;
       const Eigen::Vector3d& attach = translated ? posture.joint_translations[j] : skeleton_.joints()[j].parent_attachment;
       p = p + q * attach;
       q = q * posture.joint_rotations[j];
@@ -303,10 +301,6 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
     out->root_orientation = q;
   } else {
     // Parent of the simulated root, from the reference (it is static).
-    std::vector<int> chain;
-    for (int s = skeleton_.parent_of(model::SegmentIndex(sim_root_)).value(); s != 0; s = skeleton_.parent_of(model::SegmentIndex(s)).value()) {
-      chain.push_back(s);
-    }
     const int nj = skeleton_.num_joints();
     if (static_cast<int>(out->joint_translations.size()) != nj) {
       out->joint_translations.resize(nj);
@@ -314,9 +308,9 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
     }
     Eigen::Vector3d pp = reference.root_position;
     Eigen::Quaterniond qp = reference.root_orientation;
-    for (auto it = chain.rbegin(); it != chain.rend(); ++it) {
-      pp = pp + qp * out->joint_translations[*it - 1];
-      qp = qp * reference.joint_rotations[*it - 1];
+    for (size_t k = 0; k + 1 < root_chain_.size(); ++k) {  // all but the simulated root itself
+      pp = pp + qp * out->joint_translations[root_chain_[k] - 1];
+      qp = qp * reference.joint_rotations[root_chain_[k] - 1];
     }
     const int j = sim_root_ - 1;
     out->joint_translations[j] = qp.conjugate() * (p - pp);
@@ -382,6 +376,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       c.sim_root_ = skeleton.joints()[cj].child.value();
     }
   }
+  for (int s = c.sim_root_; s != 0; s = skeleton.parent_of(model::SegmentIndex(s)).value()) c.root_chain_.push_back(s);
+  std::reverse(c.root_chain_.begin(), c.root_chain_.end());
   std::vector<bool> simulated(ns, false);
   simulated[c.sim_root_] = true;
   for (int s = c.sim_root_ + 1; s < ns; ++s) {

@@ -106,6 +106,9 @@ class CompiledModel {
   std::vector<JointDofs> joints_;
   std::vector<SegmentInfo> segments_;
   int sim_root_ = 0;
+  // Segments from the file root's child down to sim_root_ (empty when sim_root_ is 0): the static
+  // chain whose transforms place the simulated root; computed once, used on every control step.
+  std::vector<int> root_chain_;
   double scale_ = 0.01;
   Eigen::Matrix3d R_WF_ = Eigen::Matrix3d::Identity();
   Eigen::Quaterniond q_WF_ = Eigen::Quaterniond::Identity();
