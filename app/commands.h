@@ -11,5 +11,7 @@ namespace charsim::app {
 void AddModelCommands(CLI::App& app, int* exit_code);
 // Registers the sim/ and control/ commands: compile, track.
 void AddSimCommands(CLI::App& app, int* exit_code);
+// Registers the viewer/ commands: view, render.
+void AddViewCommands(CLI::App& app, int* exit_code);
 
 }  // namespace charsim::app

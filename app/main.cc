@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
   int exit_code = 0;
   charsim::app::AddModelCommands(app, &exit_code);
   charsim::app::AddSimCommands(app, &exit_code);
+#ifdef CHARSIM_HAVE_VIEWER
+  charsim::app::AddViewCommands(app, &exit_code);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -80,7 +80,15 @@ int RunTrack(const TrackOptions& o) {
     if (wall < 1.0 && t < total) return;
     std::cerr << fmt::format("\rtracking {:6.2f}/{:.2f} s  ({:.2f}x real time)", t, total, wall > 0 ? t / wall : 0.0) << (t >= total ? "\n" : "") << std::flush;
   };
-  control::TrackResult result = control::Track(clip, config, progress, nullptr, CharacterSource(o.config));
+  control::TrackHooks hooks;
+  hooks.progress = progress;
+  hooks.status = [&](const std::string& line) {
+    if (show_progress) std::cerr << "\r" << line << "    " << std::flush;
+  };
+  hooks.character_source = CharacterSource(o.config);
+  hooks.threads = o.threads;
+  control::TrackResult result = control::Track(clip, config, hooks);
+  if (show_progress && tc.tracker == control::TrackerKind::kSampling) std::cerr << "\n";
   model::BvhWriteOptions wo;
   if (!clip.raw_channels.empty()) {
     wo.hint_channels = &clip.raw_channels;
@@ -135,7 +143,7 @@ void AddSimCommands(CLI::App& app, int* exit_code) {
   c->add_option("-o,--output", tr->output, "Simulated BVH to write")->capture_default_str();
   c->add_option("--report", tr->report, "report.json to write")->capture_default_str();
   c->add_option("--frames-csv", tr->frames_csv, "Per-frame metrics CSV to write");
-  c->add_option("--threads", tr->threads, "Worker threads (PD tracking is single-threaded; results never depend on it)");
+  c->add_option("--threads", tr->threads, "Worker threads of the sampling tracker (default: all cores; results never depend on it)");
   c->add_flag("--quiet", tr->quiet, "No summary and no progress");
   c->add_flag("--stop-on-fall", tr->stop_on_fall, "End the run at the first fall");
   c->add_flag("--keep-partial", tr->keep_partial, "If the simulation diverges, still write the frames before it");

@@ -112,7 +112,7 @@ Replay& GetReplay(bool assisted) {
     r->clip = TrackClip();
     r->config = DefaultConfig();
     if (assisted) SetConfigValue(r->config, "control.assist.enabled=true");
-    control::Track(r->clip, r->config, nullptr, &r->log);
+    control::Track(r->clip, r->config, {.log = &r->log});
     const control::TrackConfig tc = control::ReadTrackConfig(r->config);
     r->compiled = sim::Compile(r->clip.skeleton, r->clip.units, tc.character, tc.physics, &r->clip.motion);
   }
@@ -186,6 +186,31 @@ void BM_TrackingOverhead(benchmark::State& state) {
   state.SetLabel(std::string(state.range(0) ? "assisted " : "unassisted ") + fs::path(r.clip.source).filename().string());
 }
 BENCHMARK(BM_TrackingOverhead)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseManualTime()->Iterations(6);
+
+// The sampling tracker (no external force) on a walk: clip seconds per wall second with the
+// default settings on all cores (`clip_s_per_wall_s`), and the physics steps per second of all
+// its rollouts. The CMU walk from ../shared when present, else the embedded keyframed walk.
+void BM_SamplingWalk(benchmark::State& state) {
+  const std::string cmu = std::string(CHARSIM_SHARED_DIR) + "/mocap/train/" + (state.range(0) ? "sfu_0005_walking001.bvh" : "cmu_12_01_walk.bvh");
+  const model::Clip clip = model::ReadMotionFile(fs::exists(cmu) ? cmu : std::string("configs/motions/walk.yaml"));
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  double clip_s = 0, wall_s = 0, steps = 0, search_s = 0;
+  for (auto _ : state) {
+    const control::TrackResult result = control::Track(clip, config);
+    clip_s += result.report["duration_s"].get<double>();
+    wall_s += result.report["wall_s"].get<double>();
+    search_s += result.report["search_s"].get<double>();
+    steps += result.report["rollout_steps"].get<double>();
+    state.SetIterationTime(result.report["wall_s"].get<double>());
+    state.counters["success"] = result.report["success"].get<bool>() ? 1 : 0;
+    state.counters["mpjpe_m"] = result.report["mpjpe_m"].get<double>();
+  }
+  state.counters["clip_s_per_wall_s"] = clip_s / wall_s;
+  state.counters["rollout_steps_per_s"] = steps / search_s;
+  state.SetLabel(fs::path(clip.source).filename().string());
+}
+BENCHMARK(BM_SamplingWalk)->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->UseManualTime()->Iterations(1);
 
 }  // namespace
 

@@ -14,7 +14,7 @@ sim:
   ground: true               # add a ground plane at height 0
 
 control:
-  tracker: spd               # pd | spd (stable PD, Tan et al. 2011)
+  tracker: spd               # pd | spd (stable PD, Tan et al. 2011) | sampling (no external force)
   rate: 600                  # Hz, controller rate; a whole divisor of the physics rate
   kp_scale: 1.0              # scales every kp
   kd_scale: 1.0              # scales every kd
@@ -45,6 +45,44 @@ control:
     kd_position: 10000       # N·s/m
     kp_rotation: 20000       # N·m/rad
     kd_rotation: 2000        # N·m·s/rad
+
+  support:                   # stance support: a virtual wrench on the root through the stance legs
+    enabled: auto            #   joint torques tau = -J^T w (internal forces only, capped by strength);
+                             #   auto: on for the sampling tracker, off for pd and spd
+    weight_fraction: 1.0     # of the body weight carried by the stance legs
+    kp_position: 10000       # N/m at 70 kg, towards the reference root position
+    kd_position: 1000        # N·s/m at 70 kg
+    kp_rotation: 2000        # N·m/rad at 70 kg, towards the reference root orientation
+    kd_rotation: 200         # N·m·s/rad at 70 kg
+    max_force: 1500          # N, cap of the virtual force
+    max_torque: 300          # N·m, cap of the virtual torque
+  balance:                   # foot placement: in single support the swing hip turns so that the swing
+    enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
+                             #   auto: on for the sampling tracker, off for pd and spd
+    cd: 1.0                  # m per m of COM offset from the stance foot, beyond the reference's
+    cv: 0.3                  # m per m/s of COM velocity error (about sqrt(height / g): a capture point)
+    max_shift: 0.25          # m, cap of the foot displacement
+    max_angle: 0.5           # rad, cap per hip DoF
+  sampling:                  # control.tracker: sampling (SAMCON-style search over stable PD targets)
+    window: 0.1              # s, committed per search
+    lookahead: 0.3           # s, also scored after the window
+    samples: 24              # rollouts per iteration (the first is the previous window's choice)
+    iterations: 2            # cross-entropy iterations per window
+    elites: 6                # best samples whose mean and spread seed the next iteration
+    max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
+    backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
+    sigma:                   # rad, spread of the target corrections per role; 0: not corrected
+      {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,
+       finger: 0, thigh: 0.15, shin: 0.15, foot: 0.15, toe: 0, other: 0}
+    weights:                 # cost per scored step (75 Hz); errors squared
+      pose: 1                # mean over actuated DoFs, rad²
+      root: 10               # root position, m²
+      root_rotation: 2       # root orientation angle, rad²
+      com: 10                # centre of mass position, m²
+      com_velocity: 1        # centre of mass velocity, (m/s)²
+      end_effector: 5        # hands, feet, head positions, mean m²
+      contact: 0.5           # fraction of foot geoms whose ground contact differs from the reference's
+      effort: 0.01           # mean of (torque / strength)²
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

@@ -4,7 +4,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 
+#include "control/internal.h"
+#include "control/sampling.h"
 #include "model/version.h"
 #include "model/config.h"
 #include "model/error.h"
@@ -16,9 +19,6 @@ namespace {
 
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
-
-// A contact is kept by the reference when the reference's geom is this close to the ground (m).
-constexpr double kHoldHeight = 0.03;
 
 // Number of leading frames to skip: frames before a pose jump at the very start that is more than
 // ten times the clip's typical frame-to-frame change and over 20 degrees (at most 3 frames).
@@ -41,10 +41,6 @@ int LeadingJumpFrames(const model::Clip& clip) {
   return 0;
 }
 
-Vector3d ClampNorm(const Vector3d& v, double max) {
-  const double n = v.norm();
-  return n > max ? Vector3d(v * (max / n)) : v;
-}
 
 }  // namespace
 
@@ -83,7 +79,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
   if (tracker == "pd") c.tracker = TrackerKind::kPd;
   else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;
-  else throw InputError(f, LineOf(ctl["tracker"]), "expected control.tracker pd or spd, got '" + tracker + "'");
+  else if (tracker == "sampling") c.tracker = TrackerKind::kSampling;
+  else throw InputError(f, LineOf(ctl["tracker"]), "expected control.tracker pd, spd or sampling, got '" + tracker + "'");
   c.rate = ReadDouble(ctl["rate"], f, "control.rate");
   if (!(c.rate > 0) || c.rate > 1.0 / c.physics.timestep + 1e-6) {
     throw InputError(f, LineOf(ctl["rate"]), fmt::format("expected control.rate in (0, {:.6g}] Hz (the physics rate), got {}", 1.0 / c.physics.timestep, c.rate));
@@ -113,6 +110,68 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.assist.kd_position = ReadDouble(a["kd_position"], f, "control.assist.kd_position");
   c.assist.kp_rotation = ReadDouble(a["kp_rotation"], f, "control.assist.kp_rotation");
   c.assist.kd_rotation = ReadDouble(a["kd_rotation"], f, "control.assist.kd_rotation");
+  const YAML::Node sp = ctl["support"];
+  // auto: on for the sampling tracker (part of its base controller), off for pd and spd.
+  auto read_auto = [&](const YAML::Node& n, const char* key) {
+    if (n.IsScalar() && n.Scalar() == "auto") return c.tracker == TrackerKind::kSampling;
+    if (n.IsScalar() && (n.Scalar() == "true" || n.Scalar() == "false")) return n.Scalar() == "true";
+    throw InputError(f, LineOf(n), fmt::format("expected {} auto, true or false", key));
+  };
+  c.support.enabled = read_auto(sp["enabled"], "control.support.enabled");
+  const std::pair<const char*, double*> support_values[] = {{"weight_fraction", &c.support.weight_fraction}, {"kp_position", &c.support.kp_position},
+                                                            {"kd_position", &c.support.kd_position}, {"kp_rotation", &c.support.kp_rotation},
+                                                            {"kd_rotation", &c.support.kd_rotation}, {"max_force", &c.support.max_force},
+                                                            {"max_torque", &c.support.max_torque}};
+  for (const auto& [key, dst] : support_values) {
+    *dst = ReadDouble(sp[key], f, std::string("control.support.") + key);
+    if (*dst < 0) throw InputError(f, LineOf(sp[key]), fmt::format("expected a non-negative control.support.{}", key));
+  }
+  const YAML::Node bn = ctl["balance"];
+  c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");
+  const std::pair<const char*, double*> balance_values[] = {{"cd", &c.balance.cd}, {"cv", &c.balance.cv}, {"max_shift", &c.balance.max_shift},
+                                                            {"max_angle", &c.balance.max_angle}};
+  for (const auto& [key, dst] : balance_values) {
+    *dst = ReadDouble(bn[key], f, std::string("control.balance.") + key);
+    if (*dst < 0) throw InputError(f, LineOf(bn[key]), fmt::format("expected a non-negative control.balance.{}", key));
+  }
+  const YAML::Node sn = ctl["sampling"];
+  SamplingConfig& sc = c.sampling;
+  auto positive = [&](const char* key, double v) {
+    if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
+  };
+  auto whole = [&](const char* key, double lo, double hi) {
+    const double v = ReadDouble(sn[key], f, std::string("control.sampling.") + key);
+    if (v != std::floor(v) || v < lo || v > hi) throw InputError(f, LineOf(sn[key]), fmt::format("expected a whole control.sampling.{} in [{}, {}], got {}", key, lo, hi, v));
+    return static_cast<int>(v);
+  };
+  sc.window = ReadDouble(sn["window"], f, "control.sampling.window");
+  positive("window", sc.window);
+  sc.lookahead = ReadDouble(sn["lookahead"], f, "control.sampling.lookahead");
+  if (sc.lookahead < 0) throw InputError(f, LineOf(sn["lookahead"]), "expected control.sampling.lookahead >= 0");
+  sc.samples = whole("samples", 1, 100000);
+  sc.iterations = whole("iterations", 1, 1000);
+  sc.elites = whole("elites", 1, 100000);
+  if (sc.elites > sc.samples) throw InputError(f, LineOf(sn["elites"]), "expected control.sampling.elites <= samples");
+  sc.max_backtracks = whole("max_backtracks", 0, 1000000);
+  sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
+  for (const auto& kv : sn["sigma"]) {
+    const auto role = sim::ParseRole(kv.first.Scalar());
+    if (!role) throw InputError(f, LineOf(kv.first), "unknown role '" + kv.first.Scalar() + "' in control.sampling.sigma");
+    const double v = ReadDouble(kv.second, f, "control.sampling.sigma." + kv.first.Scalar());
+    if (v < 0 || v > 1.5) throw InputError(f, LineOf(kv.second), fmt::format("expected control.sampling.sigma.{} in [0, 1.5] rad, got {}", kv.first.Scalar(), v));
+    sc.sigma[static_cast<int>(*role)] = v;
+  }
+  const YAML::Node wn = sn["weights"];
+  const std::pair<const char*, double*> weights[] = {{"pose", &sc.w_pose}, {"root", &sc.w_root}, {"root_rotation", &sc.w_root_rotation},
+                                                     {"com", &sc.w_com}, {"com_velocity", &sc.w_com_velocity}, {"end_effector", &sc.w_end_effector},
+                                                     {"contact", &sc.w_contact}, {"effort", &sc.w_effort}};
+  for (const auto& [key, dst] : weights) {
+    *dst = ReadDouble(wn[key], f, std::string("control.sampling.weights.") + key);
+    if (*dst < 0) throw InputError(f, LineOf(wn[key]), fmt::format("expected a non-negative control.sampling.weights.{}", key));
+  }
+  if (c.tracker == TrackerKind::kSampling && c.assist.enabled) {
+    throw InputError(f, LineOf(a["enabled"]), "control.tracker sampling uses no external force: expected control.assist.enabled false");
+  }
   c.fall_contact_height = ReadDouble(config["fall"]["contact_height"], f, "fall.contact_height");
   c.fall_root_drift = ReadDouble(config["fall"]["root_drift"], f, "fall.root_drift");
   c.output_fps = ReadDouble(config["output"]["fps"], f, "output.fps");
@@ -125,13 +184,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   return c;
 }
 
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress, TrackLog* log,
-                  const std::string& character_source) {
-  const auto wall_start = std::chrono::steady_clock::now();
-  TrackConfig tc = ReadTrackConfig(config);
-  tc.character.source = character_source;
-  if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
-
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc) {
   model::Units units = clip.units;
   if (!tc.character.unit.empty()) {
     const auto mpu = model::MetresPerUnit(tc.character.unit);
@@ -143,10 +196,22 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
     if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
     units.up_axis = tc.character.up[0] - 'x';
   }
-  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, units, tc.character, tc.physics, &clip.motion);
+  return sim::Compile(clip.skeleton, units, tc.character, tc.physics, &clip.motion);
+}
+
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const TrackHooks& hooks) {
+  const Progress& progress = hooks.progress;
+  TrackLog* const log = hooks.log;
+  const FrameObserver& on_frame = hooks.on_frame;
+  const std::string& character_source = hooks.character_source;
+  const auto wall_start = std::chrono::steady_clock::now();
+  TrackConfig tc = ReadTrackConfig(config);
+  tc.character.source = character_source;
+  if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
+
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
   const mjModel* m = compiled.model();
   sim::MjDataPtr data(mj_makeData(m));
-  sim::MjDataPtr ref_data(mj_makeData(m));
   // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.
   const auto loop_start = std::chrono::steady_clock::now();
   const double compile_s = std::chrono::duration<double>(loop_start - wall_start).count();
@@ -161,84 +226,23 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   const double t0 = start_frame * clip.motion.frame_time;
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
-  const double fd_h = std::min(clip.motion.frame_time, 1.0 / 120.0);  // reference velocity step
 
-  // Per-actuator gains and maps (allocated once).
-  const double mass_scale = tc.character.mass / 45.0;
-  Eigen::VectorXd kp = Eigen::VectorXd::Zero(nv), kd = Eigen::VectorXd::Zero(nv), strength = Eigen::VectorXd::Zero(nv);
-  std::vector<int> act_dof(nu, -1);
-  std::vector<int> dof_qpos(nv, -1);
-  std::vector<bool> dof_ball(nv, false);
-  for (size_t j = 0; j < compiled.joints().size(); ++j) {
-    const sim::JointDofs& jd = compiled.joints()[j];
-    const Gains& g = tc.gains[static_cast<int>(compiled.segments()[j + 1].role)];
-    for (int k = 0; k < jd.count; ++k) {
-      const int dof = jd.dof_adr + k;
-      kp[dof] = g.kp * mass_scale * tc.kp_scale;
-      kd[dof] = g.kd * mass_scale * tc.kd_scale;
-      strength[dof] = jd.strength[k];
-      act_dof[jd.actuator_adr + k] = dof;
-      dof_qpos[dof] = jd.type == sim::DofType::kBall ? jd.qpos_adr : jd.qpos_adr + k;
-      dof_ball[dof] = jd.type == sim::DofType::kBall;
-    }
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt);
+  internal::Controller controller(compiled, tc);
+  // The sampling tracker searches corrections of the PD targets first; this run then replays them.
+  std::optional<internal::SamplingOutcome> sampling;
+  std::vector<double> correction;
+  double search_s = 0;
+  if (tc.tracker == TrackerKind::kSampling) {
+    const auto tic = std::chrono::steady_clock::now();
+    sampling = internal::SearchCorrections(clip, compiled, tc, t0, n_steps, control_every, {nullptr, hooks.status, hooks.threads});
+    search_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
+    controller.corrected_dofs = sampling->plan_dofs;
+    correction.resize(sampling->plan.dims);
   }
-  // Root assistance acts through the same (stable) PD on the free joint's six DoFs, as a
-  // generalized force: explicit wrenches on a light root body oscillate at useful gains.
-  if (tc.assist.enabled) {
-    for (int k = 0; k < 3; ++k) {
-      kp[k] = tc.assist.kp_position;
-      kd[k] = tc.assist.kd_position;
-      kp[3 + k] = tc.assist.kp_rotation;
-      kd[3 + k] = tc.assist.kd_rotation;
-    }
-  }
-
-  // Reference sampling into qpos targets (continuous hinge3 branches via the previous target).
-  // Velocities come from a grid of reference samples every fd_h seconds, v_k = (q_{k+1} - q_k) / fd_h
-  // at time (k + 1/2) fd_h, interpolated linearly: one extra sample per fd_h, not per control step.
-  model::Posture ref_posture, grid_posture;
-  std::vector<double> q_ref(nq), v_ref(nv), a_ref(nv);
-  std::vector<double> grid_q[3] = {std::vector<double>(nq), std::vector<double>(nq), std::vector<double>(nq)};
-  std::vector<double> grid_v[2] = {std::vector<double>(nv), std::vector<double>(nv)};
-  long grid_k = -1;  // grid_q holds samples k, k+1, k+2; grid_v holds v_k, v_{k+1}
-  auto grid_sample = [&](long k, const double* hint, double* out) {
-    clip.Sample(t0 + k * fd_h, &grid_posture);
-    compiled.PostureToQpos(grid_posture, hint, out);
-  };
-  auto reference_velocity = [&](double t) {
-    const long k = std::max(0L, static_cast<long>(std::floor(t / fd_h - 0.5)));
-    if (grid_k < 0 || k < grid_k || k > grid_k + 1) {
-      grid_sample(k, grid_k < 0 ? nullptr : grid_q[0].data(), grid_q[0].data());
-      grid_sample(k + 1, grid_q[0].data(), grid_q[1].data());
-      grid_sample(k + 2, grid_q[1].data(), grid_q[2].data());
-      mj_differentiatePos(m, grid_v[0].data(), fd_h, grid_q[0].data(), grid_q[1].data());
-      mj_differentiatePos(m, grid_v[1].data(), fd_h, grid_q[1].data(), grid_q[2].data());
-      grid_k = k;
-    } else if (k == grid_k + 1) {
-      std::swap(grid_q[0], grid_q[1]);
-      std::swap(grid_q[1], grid_q[2]);
-      grid_sample(k + 2, grid_q[1].data(), grid_q[2].data());
-      std::swap(grid_v[0], grid_v[1]);
-      mj_differentiatePos(m, grid_v[1].data(), fd_h, grid_q[1].data(), grid_q[2].data());
-      grid_k = k;
-    }
-    const double a = std::clamp(t / fd_h - 0.5 - grid_k, 0.0, 1.0);
-    for (int i = 0; i < nv; ++i) {
-      v_ref[i] = (1 - a) * grid_v[0][i] + a * grid_v[1][i];
-      a_ref[i] = (grid_v[1][i] - grid_v[0][i]) / fd_h;
-    }
-  };
-  auto sample_reference = [&](double t, bool first) {
-    clip.Sample(t0 + t, &ref_posture);
-    compiled.PostureToQpos(ref_posture, first ? nullptr : q_ref.data(), q_ref.data());
-    reference_velocity(t);
-  };
 
   // Initial state: first frame, velocities by finite differences.
-  sample_reference(0.0, true);
-  std::copy(q_ref.begin(), q_ref.end(), d->qpos);
-  std::copy(v_ref.begin(), v_ref.end(), d->qvel);
-  mj_forward(m, d);
+  internal::InitialState(m, reference.Next(0), d);
   if (log) {
     log->qpos0.assign(d->qpos, d->qpos + nq);
     log->qvel0.assign(d->qvel, d->qvel + nv);
@@ -267,23 +271,13 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   double mpjpe_sum = 0, mpjpe_local_sum = 0, root_err_sum = 0;
   long frames_measured = 0;
 
-  // Work arrays for stable PD (allocated once).
-  Eigen::VectorXd perr(nv), b(nv), qdd(nv), tau(nv);
-  Eigen::VectorXd tau_ff = Eigen::VectorXd::Zero(nv);
-  sim::MjDataPtr ff_data(tc.feedforward ? mj_makeData(m) : nullptr);
-  std::vector<mjtNum> spd_M(m->nM), spd_LD(m->nM), spd_LDiagInv(nv), spd_LDiagSqrtInv(nv);
-  const double contact_penalty = tc.contact_aware ? 1e3 : 0.0;
-  const bool sparse_jacobian = mj_isSparse(m);
-  std::vector<double> jrow(nv, 0.0);
-  std::vector<int> row_nz;
-  row_nz.reserve(nv);
-
   // Metrics.
   bool fell = false;
   double fall_time = -1;
-  double assist_impulse = 0, max_ratio = 0, max_penetration = 0;
-  long saturated = 0, actuator_samples = 0;
-  std::vector<long> saturated_per_actuator(nu, 0);
+  double assist_impulse = 0, max_penetration = 0;
+  internal::ControlStats stats;
+  stats.saturated_per_actuator.assign(nu, 0);
+  const internal::RefStep* ref = nullptr;
   std::vector<bool> is_foot(m->nbody, false);
   for (const auto& s : compiled.segments()) {
     if (s.body >= 0 && (s.role == sim::Role::kFoot || s.role == sim::Role::kToe)) is_foot[s.body] = true;
@@ -323,6 +317,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
     ++frames_measured;
     result.frame_metrics.push_back({t, e, el, re, static_cast<double>(d->ncon), fell ? 1.0 : 0.0});
     result.motion.frames.push_back(sim_posture);
+    if (on_frame) on_frame(t0 + t, m, d);
   };
 
   for (long i = 0; i < n_steps; ++i) {
@@ -335,151 +330,16 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
     mj_step1(m, d);
     physics_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
     if (i % control_every == 0) {
-      sample_reference(t, false);
-      // Reference geometry (which contacts the reference keeps, the fall test), every 8th control
-      // step (75 Hz by default).
-      if ((i / control_every) % 8 == 0) {
-        std::copy(q_ref.begin(), q_ref.end(), ref_data->qpos);
-        mj_kinematics(m, ref_data.get());
-      }
-      // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
-      for (int dof = 0; dof < nv; ++dof) {
-        perr[dof] = 0;
-        if (dof_qpos[dof] < 0) continue;
-        if (!dof_ball[dof]) {
-          perr[dof] = d->qpos[dof_qpos[dof]] - q_ref[dof_qpos[dof]];
-        }
-      }
-      if (tc.assist.enabled) {
-        const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
-        const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame, as qvel[3:6]
-        for (int k = 0; k < 3; ++k) {
-          perr[k] = d->qpos[k] - q_ref[k];
-          perr[3 + k] = e[k];
-        }
-      }
-      for (int dof = 0; dof < nv; ++dof) {
-        if (!dof_ball[dof] || dof_qpos[dof] < 0 || (dof > 0 && dof_ball[dof - 1] && dof_qpos[dof - 1] == dof_qpos[dof])) continue;
-        const int a = dof_qpos[dof];
-        const Quaterniond q(d->qpos[a], d->qpos[a + 1], d->qpos[a + 2], d->qpos[a + 3]);
-        const Quaterniond qr(q_ref[a], q_ref[a + 1], q_ref[a + 2], q_ref[a + 3]);
-        const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame
-        for (int k = 0; k < 3; ++k) perr[dof + k] = e[k];
-      }
-      // Inverse-dynamics feedforward: the generalized forces that produce the reference's
-      // acceleration in the reference state (mj_inverse), on the actuated DoFs, each clamped to
-      // feedforward_max_ratio of its strength. Off by default.
-      if (tc.feedforward) {
-        std::copy(q_ref.begin(), q_ref.end(), ff_data->qpos);
-        std::copy(v_ref.begin(), v_ref.end(), ff_data->qvel);
-        for (int k = 0; k < nv; ++k) ff_data->qacc[k] = a_ref[k];
-        mj_inverse(m, ff_data.get());
-        for (int dof = 0; dof < nv; ++dof) {
-          const double cap = tc.feedforward_max_ratio * strength[dof];
-          tau_ff[dof] = strength[dof] > 0 ? std::clamp(ff_data->qfrc_inverse[dof], -cap, cap) : 0.0;
-        }
-      }
-      if (tc.tracker == TrackerKind::kPd) {
-        for (int dof = 0; dof < nv; ++dof) tau[dof] = -kp[dof] * perr[dof] - kd[dof] * (d->qvel[dof] - v_ref[dof]) + tau_ff[dof];
-      } else {
-        // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
-        // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
-        // M + dt Kd (+ the contact penalty) keeps the sparsity of MuJoCo's tree-structured mass
-        // matrix, so it is factored by mj_factorM in place of qM and the original factor restored.
-        // mj_factorM and mj_solveM work on d->qM, d->qLD, d->qLDiagInv and d->qLDiagSqrtInv: point those at our own
-        // buffers for the duration, so that MuJoCo's factor of M itself stays untouched.
-        std::copy(d->qM, d->qM + m->nM, spd_M.data());
-        mjtNum* const saved_M = d->qM;
-        mjtNum* const saved_LD = d->qLD;
-        mjtNum* const saved_LDiagInv = d->qLDiagInv;
-        mjtNum* const saved_LDiagSqrtInv = d->qLDiagSqrtInv;
-        d->qM = spd_M.data();
-        d->qLD = spd_LD.data();
-        d->qLDiagInv = spd_LDiagInv.data();
-        d->qLDiagSqrtInv = spd_LDiagSqrtInv.data();
-        double max_diag = 0;
-        for (int dof = 0; dof < nv; ++dof) {
-          max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
-          d->qM[m->dof_Madr[dof]] += dt * kd[dof];
-          const double pe = perr[dof] + dt * d->qvel[dof];
-          b[dof] = -kp[dof] * pe - kd[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof] + tau_ff[dof];
-        }
-        // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
-        // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin
-        // freely, which would cancel most of the ankle's stiffness; a foot about to swing stays
-        // free to lift. J^T J of a body-ground contact lies on one chain of the tree, inside M's
-        // sparsity pattern.
-        if (contact_penalty > 0) {
-          const double mu = contact_penalty * max_diag;
-          int held_contact = -1;  // rows of one contact are consecutive
-          bool held = false;
-          for (int row = 0; row < d->nefc; ++row) {
-            const int type = d->efc_type[row];
-            if (type != mjCNSTR_CONTACT_FRICTIONLESS && type != mjCNSTR_CONTACT_PYRAMIDAL && type != mjCNSTR_CONTACT_ELLIPTIC) continue;
-            const int ci = d->efc_id[row];
-            if (ci != held_contact) {
-              const mjContact& con = d->contact[ci];
-              const int body_geom = con.geom1 == ground_geom ? con.geom2 : con.geom1;
-              held_contact = ci;
-              held = sim::GeomLowestPoint(m, ref_data.get(), body_geom) <= kHoldHeight;
-            }
-            if (!held) continue;
-            // The row, dense (MuJoCo stores it sparse for larger models).
-            if (sparse_jacobian) {
-              for (int k : row_nz) jrow[k] = 0.0;
-              row_nz.clear();
-              const int adr = d->efc_J_rowadr[row];
-              for (int k = 0; k < d->efc_J_rownnz[row]; ++k) {
-                jrow[d->efc_J_colind[adr + k]] = d->efc_J[adr + k];
-                row_nz.push_back(d->efc_J_colind[adr + k]);
-              }
-            } else {
-              std::copy(d->efc_J + static_cast<size_t>(row) * nv, d->efc_J + static_cast<size_t>(row + 1) * nv, jrow.data());
-            }
-            for (int i = 0; i < nv; ++i) {
-              if (jrow[i] == 0.0) continue;
-              int adr = m->dof_Madr[i];
-              for (int j = i; j >= 0; j = m->dof_parentid[j], ++adr) d->qM[adr] += mu * jrow[i] * jrow[j];
-            }
-          }
-        }
-        mj_factorM(m, d);
-        mj_solveM(m, d, qdd.data(), b.data(), 1);
-        d->qM = saved_M;
-        d->qLD = saved_LD;
-        d->qLDiagInv = saved_LDiagInv;
-        d->qLDiagSqrtInv = saved_LDiagSqrtInv;
-        for (int dof = 0; dof < nv; ++dof) {
-          tau[dof] = -kp[dof] * (perr[dof] + dt * d->qvel[dof]) - kd[dof] * (d->qvel[dof] + dt * qdd[dof] - v_ref[dof]) + tau_ff[dof];
-        }
-      }
-      for (int a = 0; a < nu; ++a) {
-        const int dof = act_dof[a];
-        const double s = strength[dof];
-        const double want = tau[dof];
-        const double applied = std::clamp(want, -s, s);
-        if (std::abs(want) > s) {
-          ++saturated;
-          ++saturated_per_actuator[a];
-        }
-        ++actuator_samples;
-        max_ratio = std::max(max_ratio, std::abs(applied) / s);
-        d->ctrl[a] = applied;
-      }
-      // Root assistance: the PD's generalized force on the free joint, force and torque capped.
-      if (tc.assist.enabled) {
-        force_w = ClampNorm(Vector3d(tau[0], tau[1], tau[2]), tc.assist.max_force);
-        const Vector3d torque_local = ClampNorm(Vector3d(tau[3], tau[4], tau[5]), tc.assist.max_torque);
-        for (int k = 0; k < 3; ++k) {
-          d->qfrc_applied[k] = force_w[k];
-          d->qfrc_applied[3 + k] = torque_local[k];
-        }
-      }
+      const long k = i / control_every;
+      ref = &reference.Next(k);
+      if (sampling) sampling->plan.At(k, correction.data());
+      controller.Apply(d, *ref, sampling ? correction.data() : nullptr, &stats);
+      force_w = controller.root_force();
       if (log) {
         log->ctrl.insert(log->ctrl.end(), d->ctrl, d->ctrl + nu);
         log->root_force.insert(log->root_force.end(), d->qfrc_applied, d->qfrc_applied + 6);
       }
-      const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(q_ref[0], q_ref[1], q_ref[2]);
+      const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(ref->q[0], ref->q[1], ref->q[2]);
       if (!fell && (p - pr).norm() > tc.fall_root_drift) {
         fell = true;
         fall_time = t;
@@ -510,7 +370,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
       if (other < 0) continue;
       max_penetration = std::max(max_penetration, -con.dist);
       const int body = m->geom_bodyid[other];
-      if (!fell && sim::GeomLowestPoint(m, ref_data.get(), other) > tc.fall_contact_height) {
+      if (!fell && ref->geom_low[other] > tc.fall_contact_height) {
         fell = true;
         fall_time = d->time;
       }
@@ -553,26 +413,40 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progr
   r["mpjpe_m"] = frames_measured ? mpjpe_sum / frames_measured : 0.0;
   r["mpjpe_local_m"] = frames_measured ? mpjpe_local_sum / frames_measured : 0.0;
   r["root_pos_error_m"] = frames_measured ? root_err_sum / frames_measured : 0.0;
-  r["max_torque_ratio"] = max_ratio;
-  r["torque_saturation_fraction"] = actuator_samples ? static_cast<double>(saturated) / actuator_samples : 0.0;
+  r["max_torque_ratio"] = stats.max_ratio;
+  r["torque_saturation_fraction"] = stats.samples ? static_cast<double>(stats.saturated) / stats.samples : 0.0;
   r["assist_impulse_Ns"] = assist_impulse;
   {
     // The actuators most often at their strength limit (name: fraction of control steps).
     std::vector<int> order(nu);
     for (int a = 0; a < nu; ++a) order[a] = a;
-    std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return saturated_per_actuator[x] > saturated_per_actuator[y]; });
+    std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return stats.saturated_per_actuator[x] > stats.saturated_per_actuator[y]; });
     nlohmann::ordered_json top = nlohmann::ordered_json::object();
-    const long control_steps = nu > 0 ? actuator_samples / nu : 0;
+    const long control_steps = nu > 0 ? stats.samples / nu : 0;
     for (int k = 0; k < std::min(nu, 5); ++k) {
-      if (saturated_per_actuator[order[k]] == 0 || control_steps == 0) break;
-      top[mj_id2name(m, mjOBJ_ACTUATOR, order[k])] = static_cast<double>(saturated_per_actuator[order[k]]) / control_steps;
+      if (stats.saturated_per_actuator[order[k]] == 0 || control_steps == 0) break;
+      top[mj_id2name(m, mjOBJ_ACTUATOR, order[k])] = static_cast<double>(stats.saturated_per_actuator[order[k]]) / control_steps;
     }
     r["most_saturated"] = top;
   }
   r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();
-  r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : "spd";
+  r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : "sampling";
+  if (sampling) {
+    r["samples_per_window"] = sampling->samples_per_window;
+    r["windows"] = sampling->windows;
+    r["window_searches"] = sampling->window_searches;
+    r["backtracks"] = sampling->backtracks;
+    r["failed_windows"] = sampling->failed_windows;
+    r["rollout_steps"] = sampling->rollout_steps;
+    r["cost_final"] = sampling->cost_final;
+    r["corrected_dofs"] = sampling->plan.dims;
+    r["search_s"] = search_s;
+    // The run replays the search's choices: its final state must be the search's, bit for bit.
+    r["replay_exact"] = status == "ok" && steps_done == n_steps && std::equal(sampling->qpos_end.begin(), sampling->qpos_end.end(), d->qpos) &&
+                        std::equal(sampling->qvel_end.begin(), sampling->qvel_end.end(), d->qvel);
+  }
   r["sim_steps"] = steps_done;
   r["control_dt_s"] = control_dt;
   r["body_mass_kg"] = compiled.total_mass();

@@ -15,7 +15,8 @@
 
 namespace charsim::control {
 
-enum class TrackerKind { kPd, kStablePd };
+// pd, spd (stable PD), sampling (a sampling search over corrections of stable PD's targets).
+enum class TrackerKind { kPd, kStablePd, kSampling };
 
 // PD gains of a role at 45 kg: kp in N·m/rad, kd in N·m·s/rad.
 struct Gains {
@@ -28,6 +29,37 @@ struct AssistConfig {
   double max_force = 1500, max_torque = 500;        // N, N·m
   double kp_position = 100000, kd_position = 10000;  // N/m, N·s/m
   double kp_rotation = 20000, kd_rotation = 2000;    // N·m/rad, N·m·s/rad
+};
+
+// Stance support (`control.support`): a virtual wrench on the root (body weight plus a PD towards
+// the reference root) realised by joint torques of the legs in ground contact, tau = -J^T w
+// (virtual model control). Internal torques only, capped by strength: no external force.
+struct SupportConfig {
+  bool enabled = false;
+  double weight_fraction = 1.0;                     // of the body weight carried
+  double kp_position = 10000, kd_position = 1000;   // N/m, N·s/m at 70 kg
+  double kp_rotation = 2000, kd_rotation = 200;     // N·m/rad, N·m·s/rad at 70 kg
+  double max_force = 1500, max_torque = 300;        // N, N·m
+};
+
+// Foot placement (`control.balance`): in single support, the swing hip's target turns so that the
+// swing foot lands displaced by cd * (COM offset from the stance foot - the reference's) +
+// cv * (COM velocity - the reference's), as a capture point would ask (SIMBICON-style).
+struct BalanceConfig {
+  bool enabled = false;
+  double cd = 1.0, cv = 0.3;  // m/m, m/(m/s)
+  double max_shift = 0.25;    // m
+  double max_angle = 0.5;     // rad per hip DoF
+};
+
+// The sampling tracker (`control.sampling` in defaults.yaml).
+struct SamplingConfig {
+  double window = 0.1, lookahead = 0.3;  // s
+  int samples = 24, iterations = 2, elites = 6;
+  std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
+  int max_backtracks = 40, backtrack_windows = 2;
+  double w_pose = 1, w_root = 10, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
+         w_effort = 0.01;
 };
 
 // Everything a track job reads from the effective config.
@@ -44,6 +76,9 @@ struct TrackConfig {
   double feedforward_max_ratio = 0.5;
   std::array<Gains, sim::kNumRoles> gains{};
   AssistConfig assist;
+  SupportConfig support;
+  BalanceConfig balance;
+  SamplingConfig sampling;
   double fall_contact_height = 0.10;  // m
   double fall_root_drift = 0.5;       // m
   double output_fps = 0;              // 0: the input's frame rate
@@ -79,14 +114,29 @@ struct TrackLog {
   long steps = 0;
 };
 
+// Compiles the clip's skeleton with the config's character, units and up axis as Track does.
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc);
+
+// Called at every recorded frame (output rate) with the simulated state, e.g. to show a run live.
+// It may throw to stop the run; Track lets the exception through after freeing what it holds.
+using FrameObserver = std::function<void(double t, const mjModel* m, const mjData* d)>;
+
 // Compiles the clip's skeleton with the config's character, then steps physics at
 // sim.timestep with the controller at control.rate, the reference sampled at the exact time.
 // Throws InputError for bad config values; never throws inside the step loop.
-// `log` (may be null) receives what a replay needs.
-// `character_source` names the file that set the character's joint overrides, for errors found
-// only once the skeleton is known (a pattern that names no joint).
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Progress& progress = nullptr,
-                  TrackLog* log = nullptr, const std::string& character_source = "config");
+// hooks.log (may be null) receives what a replay needs; hooks.character_source names the file
+// that set the character's joint overrides, for errors found only once the skeleton is known.
+struct TrackHooks {
+  Progress progress;
+  // A one-line status of a long search (sampling: window i/n, best cost, fall-backs, ETA).
+  std::function<void(const std::string&)> status;
+  TrackLog* log = nullptr;
+  std::string character_source = "config";
+  FrameObserver on_frame;
+  // Worker threads of the sampling search (0: all cores). Results never depend on it.
+  int threads = 0;
+};
+TrackResult Track(const model::Clip& clip, const YAML::Node& config, const TrackHooks& hooks = {});
 
 // The YAML tree as JSON (numbers and booleans typed), for reports.
 nlohmann::ordered_json YamlToJson(const YAML::Node& node);

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# `make bench`: Google Benchmark numbers for the README (BVH parse, FK, tracking overhead), then a
+# `make bench`: Google Benchmark numbers for the README (BVH parse, FK, tracking overhead, the
+# sampling tracker's speed on walks), then a
 # timed CLI run of the assisted CMU walk when ../shared is present.
 set -euo pipefail
 build="${1:-build}"
 "$build/charsim_bench" --benchmark_repetitions=3 --benchmark_report_aggregates_only=true --benchmark_filter='Parse|Forward'
 "$build/charsim_bench" --benchmark_filter='Overhead'
+"$build/charsim_bench" --benchmark_filter='Sampling'
 clip=../shared/mocap/train/cmu_12_01_walk.bvh
 if [ -f "$clip" ]; then
   tmp=$(mktemp -d)

@@ -8,12 +8,18 @@ packages=(
   libeigen3-dev libyaml-cpp-dev libmujoco-dev libmujoco-samples libglfw3-dev libqhull-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libpng-dev xvfb xauth
 )
 
-# `install-deps.sh --fuzz` adds clang and its fuzzer/sanitizer runtimes for `make fuzz`.
-if [ "${1:-}" = "--fuzz" ]; then
-  packages+=(clang-14 libclang-rt-14-dev)
-fi
+# `install-deps.sh --fuzz` adds clang and its fuzzer/sanitizer runtimes for `make fuzz`;
+# `--video` adds ffmpeg for `charsim render --video` (many packages on a bare machine).
+for arg in "$@"; do
+  case "$arg" in
+    --fuzz) packages+=(clang-14 libclang-rt-14-dev) ;;
+    --video) packages+=(ffmpeg) ;;
+    *) echo "install-deps: unknown option $arg (expected --fuzz or --video)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -15,6 +15,9 @@
 #include "model/yaml_util.h"
 
 namespace charsim::sim {
+
+// The ground is at this fraction of the frames' lowest points (see Compile).
+constexpr double kGroundPercentile = 0.10;
 namespace {
 
 constexpr double kPi = std::numbers::pi;
@@ -867,19 +870,24 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
   }
 
-  // Ground shift: the lowest point any contact geom reaches over the clip (at most 500 evenly
-  // spread frames, the first included) touches z = 0. The first frame alone would put a clip that
-  // starts in the air (mid-jump, a cartwheel) on the ground and push its later frames below it.
+  // Ground shift: the ground is put at a low percentile (kGroundPercentile) of the per-frame
+  // lowest point of the contact geoms (at most 500 evenly spread frames, the first included).
+  // The first frame alone would put a clip that starts in the air (mid-jump, a cartwheel) on the
+  // ground and push its later frames below it; the clip's single lowest point (one heel dig or a
+  // marker glitch) would start a body whose feet are a few centimetres higher in the air (CMU
+  // 12_01 began with a 4 cm free fall). Stance frames below it are pushed up by the contacts.
   c.ground_shift_ = 0.0;
   MjDataPtr data(mj_makeData(m));
-  double lowest = INFINITY;
+  std::vector<double> frame_lowest;
   auto lowest_of = [&](const model::Posture& posture) {
     c.PostureToQpos(posture, nullptr, data->qpos);
     mj_kinematics(m, data.get());
+    double lowest = INFINITY;
     for (int g = 0; g < m->ngeom; ++g) {
       if (m->geom_type[g] == mjGEOM_PLANE || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
       lowest = std::min(lowest, GeomLowestPoint(m, data.get(), g));
     }
+    if (std::isfinite(lowest)) frame_lowest.push_back(lowest);
   };
   lowest_of(ref);
   if (has_frames) {
@@ -887,7 +895,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const int stride = std::max(1, n / 500);
     for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
   }
-  if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
+  if (!frame_lowest.empty()) {
+    std::sort(frame_lowest.begin(), frame_lowest.end());
+    const size_t at = static_cast<size_t>(std::floor(kGroundPercentile * (frame_lowest.size() - 1)));
+    c.ground_shift_ = -frame_lowest[at];
+  }
   return c;
 }
 

@@ -1,0 +1,489 @@
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "control/internal.h"
+#include "model/rotation.h"
+
+namespace charsim::control::internal {
+
+using Eigen::Quaterniond;
+using Eigen::Vector3d;
+
+namespace {
+
+Vector3d ClampNorm(const Vector3d& v, double max) {
+  const double n = v.norm();
+  return n > max ? Vector3d(v * (max / n)) : v;
+}
+
+}  // namespace
+
+ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt)
+    : clip_(clip),
+      compiled_(compiled),
+      m_(compiled.model()),
+      t0_(t0),
+      control_dt_(control_dt),
+      fd_h_(std::min(clip.motion.frame_time, 1.0 / 120.0)),
+      ref_data_(mj_makeData(compiled.model())) {
+  step_.q.resize(m_->nq);
+  step_.v.resize(m_->nv);
+  step_.a.resize(m_->nv);
+  step_.geom_low.resize(m_->ngeom);
+  step_.body_pos.resize(3 * m_->nbody);
+  for (auto& g : grid_q_) g.resize(m_->nq);
+  for (auto& g : grid_v_) g.resize(m_->nv);
+}
+
+// Velocities come from a grid of reference samples every fd_h seconds, v_k = (q_{k+1} - q_k) / fd_h
+// at time (k + 1/2) fd_h, interpolated linearly: one extra sample per fd_h, not per control step.
+void ReferenceStream::ReferenceVelocity(double t) {
+  const int nv = m_->nv;
+  auto grid_sample = [&](long k, const double* hint, double* out) {
+    clip_.Sample(t0_ + k * fd_h_, &grid_posture_);
+    compiled_.PostureToQpos(grid_posture_, hint, out);
+  };
+  const long k = std::max(0L, static_cast<long>(std::floor(t / fd_h_ - 0.5)));
+  if (grid_k_ < 0 || k < grid_k_ || k > grid_k_ + 1) {
+    grid_sample(k, grid_k_ < 0 ? nullptr : grid_q_[0].data(), grid_q_[0].data());
+    grid_sample(k + 1, grid_q_[0].data(), grid_q_[1].data());
+    grid_sample(k + 2, grid_q_[1].data(), grid_q_[2].data());
+    mj_differentiatePos(m_, grid_v_[0].data(), fd_h_, grid_q_[0].data(), grid_q_[1].data());
+    mj_differentiatePos(m_, grid_v_[1].data(), fd_h_, grid_q_[1].data(), grid_q_[2].data());
+    grid_k_ = k;
+  } else if (k == grid_k_ + 1) {
+    std::swap(grid_q_[0], grid_q_[1]);
+    std::swap(grid_q_[1], grid_q_[2]);
+    grid_sample(k + 2, grid_q_[1].data(), grid_q_[2].data());
+    std::swap(grid_v_[0], grid_v_[1]);
+    mj_differentiatePos(m_, grid_v_[1].data(), fd_h_, grid_q_[1].data(), grid_q_[2].data());
+    grid_k_ = k;
+  }
+  const double a = std::clamp(t / fd_h_ - 0.5 - grid_k_, 0.0, 1.0);
+  for (int i = 0; i < nv; ++i) {
+    step_.v[i] = (1 - a) * grid_v_[0][i] + a * grid_v_[1][i];
+    step_.a[i] = (grid_v_[1][i] - grid_v_[0][i]) / fd_h_;
+  }
+}
+
+void ReferenceStream::Sample(double t, bool first) {
+  clip_.Sample(t0_ + t, &posture_);
+  compiled_.PostureToQpos(posture_, first ? nullptr : step_.q.data(), step_.q.data());
+  ReferenceVelocity(t);
+}
+
+const RefStep& ReferenceStream::Next(long k) {
+  Sample(k * control_dt_, last_k_ < 0);
+  last_k_ = k;
+  if (k % kGeometryEvery == 0) {
+    mjData* rd = ref_data_.get();
+    std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
+    mj_kinematics(m_, rd);
+    mj_comPos(m_, rd);
+    for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = sim::GeomLowestPoint(m_, rd, g);
+    std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
+    step_.com = Vector3d(rd->subtree_com);
+    std::copy(step_.v.begin(), step_.v.end(), rd->qvel);
+    mj_comVel(m_, rd);
+    mj_subtreeVel(m_, rd);
+    step_.com_vel = Vector3d(rd->subtree_linvel);
+  }
+  return step_;
+}
+
+namespace {
+
+// The mjData arrays SimState carries, with their lengths.
+template <typename F>
+void ForEachStateArray(const mjModel* m, mjData* d, F f) {
+  f(d->qpos, m->nq);
+  f(d->qvel, m->nv);
+  f(d->act, m->na);
+  f(d->qacc_warmstart, m->nv);
+  f(d->ctrl, m->nu);
+  f(d->qfrc_applied, m->nv);
+  f(d->xfrc_applied, 6 * m->nbody);
+  f(d->mocap_pos, 3 * m->nmocap);
+  f(d->mocap_quat, 4 * m->nmocap);
+  f(d->userdata, m->nuserdata);
+}
+
+}  // namespace
+
+void SimState::Save(const mjModel* m, const mjData* d) {
+  time = d->time;
+  v.clear();
+  ForEachStateArray(m, const_cast<mjData*>(d), [&](const mjtNum* a, int n) { v.insert(v.end(), a, a + n); });
+  std::copy(d->warning, d->warning + mjNWARNING, warnings.begin());
+}
+
+void SimState::Load(const mjModel* m, mjData* d) const {
+  d->time = time;
+  size_t at = 0;
+  ForEachStateArray(m, d, [&](mjtNum* a, int n) {
+    std::copy(v.begin() + at, v.begin() + at + n, a);
+    at += n;
+  });
+  std::copy(warnings.begin(), warnings.end(), d->warning);
+}
+
+void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
+  std::copy(ref.q.begin(), ref.q.end(), d->qpos);
+  std::copy(ref.v.begin(), ref.v.end(), d->qvel);
+  mj_kinematics(m, d);
+  // A first frame whose lowest point is a little above the ground (mocap feet hover a few
+  // centimetres in stance) would start with a free fall: the body starts touching the ground.
+  double lowest = INFINITY;
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+    lowest = std::min(lowest, sim::GeomLowestPoint(m, d, g));
+  }
+  if (m->nq >= 7 && m->jnt_type[0] == mjJNT_FREE && lowest > 0 && lowest < kStartDropMax) d->qpos[2] -= lowest;
+  mj_forward(m, d);
+}
+
+Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc)
+    : compiled_(compiled), m_(compiled.model()), config_(tc) {
+  const mjModel* m = m_;
+  const int nv = m->nv, nu = m->nu;
+  const double mass_scale = tc.character.mass / 45.0;
+  kp_ = Eigen::VectorXd::Zero(nv);
+  kd_ = Eigen::VectorXd::Zero(nv);
+  strength_ = Eigen::VectorXd::Zero(nv);
+  act_dof_.assign(nu, -1);
+  dof_qpos_.assign(nv, -1);
+  dof_ball_.assign(nv, false);
+  for (size_t j = 0; j < compiled.joints().size(); ++j) {
+    const sim::JointDofs& jd = compiled.joints()[j];
+    const Gains& g = tc.gains[static_cast<int>(compiled.segments()[j + 1].role)];
+    for (int k = 0; k < jd.count; ++k) {
+      const int dof = jd.dof_adr + k;
+      kp_[dof] = g.kp * mass_scale * tc.kp_scale;
+      kd_[dof] = g.kd * mass_scale * tc.kd_scale;
+      strength_[dof] = jd.strength[k];
+      act_dof_[jd.actuator_adr + k] = dof;
+      dof_qpos_[dof] = jd.type == sim::DofType::kBall ? jd.qpos_adr : jd.qpos_adr + k;
+      dof_ball_[dof] = jd.type == sim::DofType::kBall;
+    }
+  }
+  // Root assistance acts through the same (stable) PD on the free joint's six DoFs, as a
+  // generalized force: explicit wrenches on a light root body oscillate at useful gains.
+  if (tc.assist.enabled) {
+    for (int k = 0; k < 3; ++k) {
+      kp_[k] = tc.assist.kp_position;
+      kd_[k] = tc.assist.kd_position;
+      kp_[3 + k] = tc.assist.kp_rotation;
+      kd_[3 + k] = tc.assist.kd_rotation;
+    }
+  }
+  perr_.resize(nv);
+  b_.resize(nv);
+  qdd_.resize(nv);
+  tau_.resize(nv);
+  tau_ff_ = Eigen::VectorXd::Zero(nv);
+  if (tc.feedforward) ff_data_.reset(mj_makeData(m));
+  spd_M_.resize(m->nM);
+  spd_LD_.resize(m->nM);
+  spd_LDiagInv_.resize(nv);
+  spd_LDiagSqrtInv_.resize(nv);
+  contact_penalty_ = tc.contact_aware ? 1e3 : 0.0;
+  sparse_jacobian_ = mj_isSparse(m);
+  jrow_.assign(nv, 0.0);
+  row_nz_.reserve(nv);
+  ground_geom_ = mj_name2id(m, mjOBJ_GEOM, "ground");
+  support_body_.assign(m->nbody, 0);
+  for (const sim::SegmentInfo& seg : compiled.segments()) {
+    if (seg.body >= 0 && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) support_body_[seg.body] = 1;
+  }
+  chain_.resize(m->nbody);
+  for (int b = 1; b < m->nbody; ++b) {
+    if (!support_body_[b]) continue;
+    for (int x = b; x > 0; x = m->body_parentid[x]) {
+      for (int k = 0; k < m->body_dofnum[x]; ++k) {
+        const int dof = m->body_dofadr[x] + k;
+        if (m->jnt_type[m->dof_jntid[dof]] != mjJNT_FREE) chain_[b].push_back(dof);
+      }
+    }
+  }
+  jacp_.resize(3 * nv);
+  jacr_.resize(3 * nv);
+  // Legs: each thigh with its hip DoFs and the foot below it.
+  for (const sim::SegmentInfo& seg : compiled.segments()) {
+    if (seg.body < 0 || seg.role != sim::Role::kThigh) continue;
+    Leg leg;
+    leg.thigh_body = seg.body;
+    for (int k = 0; k < m->body_dofnum[seg.body]; ++k) leg.hip_dofs.push_back(m->body_dofadr[seg.body] + k);
+    for (const sim::SegmentInfo& f : compiled.segments()) {
+      if (f.body < 0 || (f.role != sim::Role::kFoot && f.role != sim::Role::kToe)) continue;
+      bool below = false;
+      for (int x = f.body; x > 0 && !below; x = m->body_parentid[x]) below = x == seg.body;
+      if (!below) continue;
+      if (f.role == sim::Role::kFoot && leg.foot_body < 0) leg.foot_body = f.body;
+      for (int g = 0; g < m->ngeom; ++g) {
+        if (m->geom_bodyid[g] == f.body) leg.foot_geoms.push_back(g);
+      }
+    }
+    if (leg.foot_body >= 0 && !leg.hip_dofs.empty()) legs_.push_back(leg);
+  }
+}
+
+void Controller::AddBalance(mjData* d, const RefStep& ref) {
+  const mjModel* m = m_;
+  const BalanceConfig& bc = config_.balance;
+  int stance = -1, n_stance = 0;
+  for (size_t i = 0; i < legs_.size(); ++i) {
+    bool held = false;
+    for (int g : legs_[i].foot_geoms) held = held || ref.geom_low[g] <= kHoldHeight;
+    if (held) {
+      stance = static_cast<int>(i);
+      ++n_stance;
+    }
+  }
+  if (n_stance != 1 || legs_.size() < 2) return;
+  mj_subtreeVel(m, d);
+  const Leg& st = legs_[stance];
+  const Vector3d com(d->subtree_com), vcom(d->subtree_linvel);
+  const Vector3d foot(d->xpos + 3 * st.foot_body), foot_ref(ref.body_pos.data() + 3 * st.foot_body);
+  Vector3d shift = bc.cd * ((com - foot) - (ref.com - foot_ref)) + bc.cv * (vcom - ref.com_vel);
+  shift.z() = 0;
+  if (shift.norm() > bc.max_shift) shift *= bc.max_shift / shift.norm();
+  for (size_t i = 0; i < legs_.size(); ++i) {
+    if (static_cast<int>(i) == stance) continue;
+    const Leg& sw = legs_[i];
+    const Vector3d hip(d->xpos + 3 * sw.thigh_body), swing_foot(d->xpos + 3 * sw.foot_body);
+    const Vector3d r = swing_foot - hip;
+    if (r.squaredNorm() < 1e-6) continue;
+    // The leg's rotation (world) that moves the foot by `shift`, then the hip DoFs that make it.
+    const Vector3d omega = r.cross(shift) / r.squaredNorm();
+    mj_jac(m, d, jacp_.data(), jacr_.data(), d->xpos + 3 * sw.thigh_body, sw.thigh_body);
+    const int n = static_cast<int>(sw.hip_dofs.size());
+    Eigen::MatrixXd A(3, n);
+    for (int c = 0; c < n; ++c) {
+      for (int k = 0; k < 3; ++k) A(k, c) = jacr_[k * m->nv + sw.hip_dofs[c]];
+    }
+    const Eigen::Matrix3d AAt = A * A.transpose() + 1e-6 * Eigen::Matrix3d::Identity();
+    const Eigen::VectorXd dq = A.transpose() * AAt.ldlt().solve(omega);
+    for (int c = 0; c < n; ++c) perr_[sw.hip_dofs[c]] -= std::clamp(dq[c], -bc.max_angle, bc.max_angle);
+  }
+}
+
+void Controller::AddSupport(const mjData* d, const RefStep& ref) {
+  const mjModel* m = m_;
+  const SupportConfig& sc = config_.support;
+  // Support points: the mean contact position of each foot or toe body touching the ground.
+  support_bodies_.clear();
+  support_points_.clear();
+  std::vector<int> counts;
+  for (int c = 0; c < d->ncon; ++c) {
+    const mjContact& con = d->contact[c];
+    const int other = con.geom1 == ground_geom_ ? con.geom2 : con.geom2 == ground_geom_ ? con.geom1 : -1;
+    if (other < 0) continue;
+    const int b = m->geom_bodyid[other];
+    if (!support_body_[b]) continue;
+    const auto it = std::find(support_bodies_.begin(), support_bodies_.end(), b);
+    if (it == support_bodies_.end()) {
+      support_bodies_.push_back(b);
+      support_points_.emplace_back(con.pos);
+      counts.push_back(1);
+    } else {
+      const size_t i = it - support_bodies_.begin();
+      support_points_[i] += Vector3d(con.pos);
+      ++counts[i];
+    }
+  }
+  if (support_bodies_.empty() || m->jnt_type[0] != mjJNT_FREE) return;
+  const double mass_scale = config_.character.mass / 70.0;
+  const Vector3d p(d->qpos), v(d->qvel), p_ref(ref.q.data()), v_ref(ref.v.data());
+  const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
+  const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // root frame
+  const Vector3d w(d->qvel + 3), w_ref(ref.v.data() + 3);                     // root frame
+  double total_mass = 0;
+  for (int b = 1; b < m->nbody; ++b) total_mass += m->body_mass[b];
+  Vector3d force = Vector3d(0, 0, sc.weight_fraction * total_mass * -m->opt.gravity[2]) +
+                   mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
+  force = ClampNorm(force, sc.max_force);
+  Vector3d torque = q.toRotationMatrix() * (mass_scale * (-sc.kp_rotation * e + sc.kd_rotation * (w_ref - w)));
+  torque = ClampNorm(torque, sc.max_torque);
+  // Each support carries an equal share; the ground's wrench on it, moved to the root, is the
+  // share of the virtual wrench: force f, torque t - (p_i - p_root) x f.
+  const double share = 1.0 / support_bodies_.size();
+  const Vector3d root_pos(d->xpos + 3 * m->jnt_bodyid[0]);
+  for (size_t i = 0; i < support_bodies_.size(); ++i) {
+    const int b = support_bodies_[i];
+    const Vector3d point = support_points_[i] / counts[i];
+    const Vector3d f = share * force;
+    const Vector3d t = share * torque - (point - root_pos).cross(f);
+    mj_jac(m, d, jacp_.data(), jacr_.data(), point.data(), b);
+    for (int dof : chain_[b]) {
+      double g = 0;
+      for (int k = 0; k < 3; ++k) g += jacp_[k * m->nv + dof] * f[k] + jacr_[k * m->nv + dof] * t[k];
+      tau_[dof] -= g;
+    }
+  }
+}
+
+void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, ControlStats* stats) {
+  const mjModel* m = m_;
+  const int nv = m->nv, nu = m->nu;
+  const double dt = m->opt.timestep;
+  const double* q_ref = ref.q.data();
+  const double* v_ref = ref.v.data();
+  // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
+  for (int dof = 0; dof < nv; ++dof) {
+    perr_[dof] = 0;
+    if (dof_qpos_[dof] < 0) continue;
+    if (!dof_ball_[dof]) perr_[dof] = d->qpos[dof_qpos_[dof]] - q_ref[dof_qpos_[dof]];
+  }
+  if (config_.assist.enabled) {
+    const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
+    const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame, as qvel[3:6]
+    for (int k = 0; k < 3; ++k) {
+      perr_[k] = d->qpos[k] - q_ref[k];
+      perr_[3 + k] = e[k];
+    }
+  }
+  for (int dof = 0; dof < nv; ++dof) {
+    if (!dof_ball_[dof] || dof_qpos_[dof] < 0 || (dof > 0 && dof_ball_[dof - 1] && dof_qpos_[dof - 1] == dof_qpos_[dof])) continue;
+    const int a = dof_qpos_[dof];
+    const Quaterniond q(d->qpos[a], d->qpos[a + 1], d->qpos[a + 2], d->qpos[a + 3]);
+    const Quaterniond qr(q_ref[a], q_ref[a + 1], q_ref[a + 2], q_ref[a + 3]);
+    const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame
+    for (int k = 0; k < 3; ++k) perr_[dof + k] = e[k];
+  }
+  if (config_.balance.enabled) AddBalance(d, ref);
+  // A correction moves the target: the error shrinks by it.
+  if (correction) {
+    for (size_t i = 0; i < corrected_dofs.size(); ++i) perr_[corrected_dofs[i]] -= correction[i];
+  }
+  // Inverse-dynamics feedforward: the generalized forces that produce the reference's
+  // acceleration in the reference state (mj_inverse), on the actuated DoFs, each clamped to
+  // feedforward_max_ratio of its strength. Off by default.
+  if (config_.feedforward) {
+    std::copy(ref.q.begin(), ref.q.end(), ff_data_->qpos);
+    std::copy(ref.v.begin(), ref.v.end(), ff_data_->qvel);
+    for (int k = 0; k < nv; ++k) ff_data_->qacc[k] = ref.a[k];
+    mj_inverse(m, ff_data_.get());
+    for (int dof = 0; dof < nv; ++dof) {
+      const double cap = config_.feedforward_max_ratio * strength_[dof];
+      tau_ff_[dof] = strength_[dof] > 0 ? std::clamp(ff_data_->qfrc_inverse[dof], -cap, cap) : 0.0;
+    }
+  }
+  if (config_.tracker == TrackerKind::kPd) {
+    for (int dof = 0; dof < nv; ++dof) tau_[dof] = -kp_[dof] * perr_[dof] - kd_[dof] * (d->qvel[dof] - v_ref[dof]) + tau_ff_[dof];
+  } else {
+    // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
+    // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
+    // M + dt Kd (+ the contact penalty) keeps the sparsity of MuJoCo's tree-structured mass
+    // matrix, so it is factored by mj_factorM in place of qM and the original factor restored.
+    // mj_factorM and mj_solveM work on d->qM, d->qLD, d->qLDiagInv and d->qLDiagSqrtInv: point
+    // those at our own buffers for the duration, so that MuJoCo's factor of M itself stays untouched.
+    std::copy(d->qM, d->qM + m->nM, spd_M_.data());
+    mjtNum* const saved_M = d->qM;
+    mjtNum* const saved_LD = d->qLD;
+    mjtNum* const saved_LDiagInv = d->qLDiagInv;
+    mjtNum* const saved_LDiagSqrtInv = d->qLDiagSqrtInv;
+    d->qM = spd_M_.data();
+    d->qLD = spd_LD_.data();
+    d->qLDiagInv = spd_LDiagInv_.data();
+    d->qLDiagSqrtInv = spd_LDiagSqrtInv_.data();
+    double max_diag = 0;
+    for (int dof = 0; dof < nv; ++dof) {
+      max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
+      d->qM[m->dof_Madr[dof]] += dt * kd_[dof];
+      const double pe = perr_[dof] + dt * d->qvel[dof];
+      b_[dof] = -kp_[dof] * pe - kd_[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof] + tau_ff_[dof];
+    }
+    // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
+    // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin
+    // freely, which would cancel most of the ankle's stiffness; a foot about to swing stays
+    // free to lift. J^T J of a body-ground contact lies on one chain of the tree, inside M's
+    // sparsity pattern.
+    if (contact_penalty_ > 0) {
+      const double mu = contact_penalty_ * max_diag;
+      int held_contact = -1;  // rows of one contact are consecutive
+      bool held = false;
+      for (int row = 0; row < d->nefc; ++row) {
+        const int type = d->efc_type[row];
+        if (type != mjCNSTR_CONTACT_FRICTIONLESS && type != mjCNSTR_CONTACT_PYRAMIDAL && type != mjCNSTR_CONTACT_ELLIPTIC) continue;
+        const int ci = d->efc_id[row];
+        if (ci != held_contact) {
+          const mjContact& con = d->contact[ci];
+          const int body_geom = con.geom1 == ground_geom_ ? con.geom2 : con.geom1;
+          held_contact = ci;
+          held = ref.geom_low[body_geom] <= kHoldHeight;
+        }
+        if (!held) continue;
+        // The row, dense (MuJoCo stores it sparse for larger models).
+        if (sparse_jacobian_) {
+          for (int k : row_nz_) jrow_[k] = 0.0;
+          row_nz_.clear();
+          const int adr = d->efc_J_rowadr[row];
+          for (int k = 0; k < d->efc_J_rownnz[row]; ++k) {
+            jrow_[d->efc_J_colind[adr + k]] = d->efc_J[adr + k];
+            row_nz_.push_back(d->efc_J_colind[adr + k]);
+          }
+        } else {
+          std::copy(d->efc_J + static_cast<size_t>(row) * nv, d->efc_J + static_cast<size_t>(row + 1) * nv, jrow_.data());
+        }
+        for (int i = 0; i < nv; ++i) {
+          if (jrow_[i] == 0.0) continue;
+          int adr = m->dof_Madr[i];
+          for (int j = i; j >= 0; j = m->dof_parentid[j], ++adr) d->qM[adr] += mu * jrow_[i] * jrow_[j];
+        }
+      }
+    }
+    mj_factorM(m, d);
+    mj_solveM(m, d, qdd_.data(), b_.data(), 1);
+    d->qM = saved_M;
+    d->qLD = saved_LD;
+    d->qLDiagInv = saved_LDiagInv;
+    d->qLDiagSqrtInv = saved_LDiagSqrtInv;
+    for (int dof = 0; dof < nv; ++dof) {
+      tau_[dof] = -kp_[dof] * (perr_[dof] + dt * d->qvel[dof]) - kd_[dof] * (d->qvel[dof] + dt * qdd_[dof] - v_ref[dof]) + tau_ff_[dof];
+    }
+  }
+  if (config_.support.enabled) AddSupport(d, ref);
+  for (int a = 0; a < nu; ++a) {
+    const int dof = act_dof_[a];
+    const double s = strength_[dof];
+    const double want = tau_[dof];
+    const double applied = std::clamp(want, -s, s);
+    if (stats) {
+      if (std::abs(want) > s) {
+        ++stats->saturated;
+        if (!stats->saturated_per_actuator.empty()) ++stats->saturated_per_actuator[a];
+      }
+      ++stats->samples;
+      stats->max_ratio = std::max(stats->max_ratio, std::abs(applied) / s);
+    }
+    d->ctrl[a] = applied;
+  }
+  // Root assistance: the PD's generalized force on the free joint, force and torque capped.
+  if (config_.assist.enabled) {
+    force_w_ = ClampNorm(Vector3d(tau_[0], tau_[1], tau_[2]), config_.assist.max_force);
+    const Vector3d torque_local = ClampNorm(Vector3d(tau_[3], tau_[4], tau_[5]), config_.assist.max_torque);
+    for (int k = 0; k < 3; ++k) {
+      d->qfrc_applied[k] = force_w_[k];
+      d->qfrc_applied[3 + k] = torque_local[k];
+    }
+  }
+}
+
+void CorrectionPlan::At(long k, double* out) const {
+  if (dims == 0) return;
+  const long w = k / window_steps;
+  if (knots.empty()) {
+    std::fill(out, out + dims, 0.0);
+    return;
+  }
+  if (w >= static_cast<long>(knots.size())) {
+    std::copy(knots.back().begin(), knots.back().end(), out);
+    return;
+  }
+  const double frac = static_cast<double>(k - w * window_steps + 1) / window_steps;
+  const std::vector<double>& next = knots[w];
+  for (int i = 0; i < dims; ++i) out[i] = RampCorrection(w > 0 ? knots[w - 1][i] : 0.0, next[i], frac);
+}
+
+}  // namespace charsim::control::internal

@@ -1,0 +1,149 @@
+// Pieces shared by the PD/stable-PD tracker and the sampling tracker (not installed API): the
+// reference as a stream of per-control-step targets, and the controller law. Both trackers run
+// the same code on the same inputs, so a rollout of the sampling search and the final run that
+// replays its choices are bit-identical.
+#pragma once
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Core>
+#include <array>
+#include <vector>
+
+#include "control/tracker.h"
+#include "model/clip.h"
+#include "sim/compile.h"
+
+namespace charsim::control::internal {
+
+// A contact is kept by the reference when the reference's geom is this close to the ground (m).
+inline constexpr double kHoldHeight = 0.03;
+// The reference's geometry (contacts it keeps, the fall test, the sampling cost) is refreshed
+// every this many control steps (75 Hz at 600 Hz control).
+inline constexpr int kGeometryEvery = 8;
+
+// The reference at one control step.
+struct RefStep {
+  std::vector<double> q, v, a;  // qpos target (nq), velocity (nv), acceleration (nv)
+  // Refreshed every kGeometryEvery control steps (the last refresh otherwise):
+  std::vector<double> geom_low;   // lowest world z of each geom (ngeom)
+  std::vector<double> body_pos;   // world position of each body (3 nbody)
+  Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
+  Eigen::Vector3d com_vel = Eigen::Vector3d::Zero();  // its velocity
+};
+
+// Produces RefStep for control steps 0, 1, 2, ... in order (hinge3 branches continue from the
+// previous step, as the qpos targets must).
+class ReferenceStream {
+ public:
+  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt);
+  // The reference at control step k; k must be the previous call's k or k + 1 (0 first).
+  const RefStep& Next(long k);
+
+ private:
+  void Sample(double t, bool first);
+  void ReferenceVelocity(double t);
+  const model::Clip& clip_;
+  const sim::CompiledModel& compiled_;
+  const mjModel* m_;
+  double t0_, control_dt_, fd_h_;
+  long last_k_ = -1;
+  RefStep step_;
+  model::Posture posture_, grid_posture_;
+  std::vector<double> grid_q_[3], grid_v_[2];
+  long grid_k_ = -1;
+  sim::MjDataPtr ref_data_;
+};
+
+// A first frame at most this far (m) above the ground starts on it (see InitialState).
+inline constexpr double kStartDropMax = 0.05;
+
+// The initial state: the reference's first control step, velocities from it, lowered onto the
+// ground when it hovers less than kStartDropMax above it, mj_forward.
+void InitialState(const mjModel* m, const RefStep& ref, mjData* d);
+
+// The inputs of the next mj_step (time, qpos, qvel, act, warm start, controls, applied forces,
+// mocap, warnings): copying these instead of the whole mjData (whose 12 MB stack mj_copyData
+// copies too) continues a simulation bit for bit, since mj_step1 recomputes everything else.
+struct SimState {
+  double time = 0;
+  std::vector<mjtNum> v;
+  std::array<mjWarningStat, mjNWARNING> warnings{};
+  void Save(const mjModel* m, const mjData* d);
+  void Load(const mjModel* m, mjData* d) const;
+};
+
+// Per-actuator bookkeeping of one controller call.
+struct ControlStats {
+  long saturated = 0, samples = 0;
+  double max_ratio = 0;
+  std::vector<long> saturated_per_actuator;
+};
+
+// The control law: PD or stable PD (contact-aware) towards the reference, plus optional
+// feedforward and root assistance. Holds scratch buffers: one instance per thread.
+class Controller {
+ public:
+  Controller(const sim::CompiledModel& compiled, const TrackConfig& config);
+  // Sets d->ctrl (and d->qfrc_applied when assisted) for the state in `d` (after mj_step1).
+  // `correction` (may be null) moves the targets of the DoFs in `corrected_dofs()` by these
+  // amounts (rad, in each DoF's tangent space). `stats` (may be null) accumulates saturation.
+  void Apply(mjData* d, const RefStep& ref, const double* correction, ControlStats* stats);
+  // Position error of the last Apply (nv; tangent space; root rows zero unless assisted).
+  const Eigen::VectorXd& position_error() const { return perr_; }
+  // The root force of the last Apply (world, N), zero when unassisted.
+  const Eigen::Vector3d& root_force() const { return force_w_; }
+  const Eigen::VectorXd& strength() const { return strength_; }
+  const std::vector<int>& actuator_dof() const { return act_dof_; }
+
+ private:
+  const sim::CompiledModel& compiled_;
+  const mjModel* m_;
+  TrackConfig config_;
+  Eigen::VectorXd kp_, kd_, strength_;
+  std::vector<int> act_dof_, dof_qpos_;
+  std::vector<bool> dof_ball_;
+  Eigen::VectorXd perr_, b_, qdd_, tau_, tau_ff_;
+  sim::MjDataPtr ff_data_;
+  std::vector<mjtNum> spd_M_, spd_LD_, spd_LDiagInv_, spd_LDiagSqrtInv_;
+  double contact_penalty_;
+  bool sparse_jacobian_;
+  std::vector<double> jrow_;
+  std::vector<int> row_nz_;
+  int ground_geom_;
+  Eigen::Vector3d force_w_ = Eigen::Vector3d::Zero();
+  // Stance support (see SupportConfig).
+  void AddSupport(const mjData* d, const RefStep& ref);
+  std::vector<char> support_body_;        // foot and toe bodies
+  std::vector<std::vector<int>> chain_;   // per body: its DoFs up to the root, free joint excluded
+  std::vector<mjtNum> jacp_, jacr_;
+  std::vector<int> support_bodies_;
+  // Foot placement (see BalanceConfig).
+  void AddBalance(mjData* d, const RefStep& ref);
+  struct Leg {
+    int thigh_body = -1, foot_body = -1;
+    std::vector<int> hip_dofs, foot_geoms;
+  };
+  std::vector<Leg> legs_;
+  std::vector<Eigen::Vector3d> support_points_;
+ public:
+  // DoFs whose targets a correction may move, in order (set by the sampling tracker).
+  std::vector<int> corrected_dofs;
+};
+
+// The correction a fraction `frac` (0, 1] into a window ramping from `prev` to `next`. The one
+// formula for the search's rollouts and the final run.
+inline double RampCorrection(double prev, double next, double frac) { return prev + (next - prev) * frac; }
+
+// A correction plan: per window, the value at the window's end of each corrected DoF; within a
+// window the correction ramps linearly from the previous window's end value (zero before the
+// first window); beyond the last planned window it holds the last value.
+struct CorrectionPlan {
+  long window_steps = 60;              // control steps per window
+  int dims = 0;                        // corrected DoFs
+  std::vector<std::vector<double>> knots;  // per window: dims values
+  // The correction at control step k (dims values) into `out`.
+  void At(long k, double* out) const;
+};
+
+}  // namespace charsim::control::internal

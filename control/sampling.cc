@@ -1,0 +1,375 @@
+#include "control/sampling.h"
+
+#include <fmt/format.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <optional>
+#include <random>
+#include <thread>
+
+namespace charsim::control::internal {
+namespace {
+
+using Eigen::Quaterniond;
+using Eigen::Vector3d;
+
+constexpr double kFallPenalty = 1e3;  // per scored step left in the rollout when it falls
+
+// A counter-based seed: the same (seed, window, attempt, iteration, sample) always gives the same
+// stream, whichever thread draws it (splitmix64 over the packed coordinates).
+uint64_t Mix(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+uint64_t StreamSeed(uint64_t seed, long window, int attempt, int iteration, int sample) {
+  uint64_t h = Mix(seed);
+  for (uint64_t v : {static_cast<uint64_t>(window), static_cast<uint64_t>(attempt), static_cast<uint64_t>(iteration), static_cast<uint64_t>(sample)}) {
+    h = Mix(h ^ v);
+  }
+  return h;
+}
+
+// Standard normal deviates from a 64-bit stream by Box-Muller, written out so that the numbers do
+// not depend on the standard library's distribution implementation.
+class Normal {
+ public:
+  explicit Normal(uint64_t seed) : state_(seed) {}
+  double operator()() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    const double u1 = (static_cast<double>(Next() >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+    const double u2 = static_cast<double>(Next() >> 11) * (1.0 / 9007199254740992.0);
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    spare_ = r * std::sin(2 * M_PI * u2);
+    has_spare_ = true;
+    return r * std::cos(2 * M_PI * u2);
+  }
+
+ private:
+  uint64_t Next() { return Mix(state_++); }
+  uint64_t state_;
+  bool has_spare_ = false;
+  double spare_ = 0;
+};
+
+// What one worker needs: its own mjData and controller (scratch buffers).
+struct Worker {
+  sim::MjDataPtr data;
+  std::unique_ptr<Controller> controller;
+  std::vector<double> correction;
+  Vector3d prev_com = Vector3d::Zero(), prev_ref_com = Vector3d::Zero();
+};
+
+struct Search {
+  const sim::CompiledModel& compiled;
+  const mjModel* m;
+  const TrackConfig& tc;
+  const SamplingConfig& sc;
+  long n_steps;         // physics steps of the clip
+  int control_every;
+  long n_control;       // control steps of the clip
+  long window_steps, lookahead_steps;
+  std::vector<RefStep> refs;  // per control step, the clip and the look-ahead past its end
+  std::vector<int> dofs;      // corrected DoFs
+  std::vector<double> sigma;  // per corrected DoF
+  std::vector<int> effector_bodies, foot_geoms;
+  int ground = -1;
+  double total_mass = 1;
+
+  // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
+  // committed part), ramping the correction from `prev` to `next` over the window that starts at
+  // `window_start` and holding `next` after it. Returns the cost; sets *fell.
+  double Rollout(Worker& w, long window_start, long k_begin, long k_end, long phys_end, const std::vector<double>& prev,
+                 const std::vector<double>& next, bool score, bool* fell, long* steps) const {
+    mjData* d = w.data.get();
+    Controller& ctl = *w.controller;
+    const int dims = static_cast<int>(dofs.size());
+    double cost = 0;
+    *fell = false;
+    bool have_prev = false;
+    const long i_begin = k_begin * control_every;
+    const long i_end = std::min(k_end * control_every, phys_end);
+    for (long i = i_begin; i < i_end; ++i) {
+      mj_step1(m, d);
+      if (i % control_every == 0) {
+        const long k = i / control_every;
+        const RefStep& ref = refs[std::min<long>(k, static_cast<long>(refs.size()) - 1)];
+        const double frac = std::min(1.0, static_cast<double>(k - window_start + 1) / window_steps);
+        for (int j = 0; j < dims; ++j) w.correction[j] = RampCorrection(prev[j], next[j], frac);
+        ctl.Apply(d, ref, w.correction.data(), nullptr);
+        if (score && k % kGeometryEvery == 0) {
+          const double c = StepCost(w, ref, have_prev, fell);
+          have_prev = true;
+          if (*fell) {
+            cost += kFallPenalty * (1.0 + static_cast<double>(k_end - k) / kGeometryEvery);
+            mj_step2(m, d);
+            *steps += i - i_begin + 1;
+            return cost;
+          }
+          cost += c;
+        }
+      }
+      mj_step2(m, d);
+      if (score && (d->warning[mjWARN_BADQACC].number > 0 || !std::isfinite(d->qvel[0]))) {
+        *fell = true;
+        *steps += i - i_begin + 1;
+        return cost + kFallPenalty * (1.0 + static_cast<double>(k_end * control_every - i) / (kGeometryEvery * control_every));
+      }
+    }
+    *steps += i_end - i_begin;
+    return cost;
+  }
+
+  // The cost of the state in w.data (after mj_step1 and the controller) against `ref`.
+  double StepCost(Worker& w, const RefStep& ref, bool have_prev, bool* fell) const {
+    const mjData* d = w.data.get();
+    const Eigen::VectorXd& perr = w.controller->position_error();
+    double pose = 0;
+    for (int a = 0; a < m->nu; ++a) {
+      const int dof = w.controller->actuator_dof()[a];
+      pose += perr[dof] * perr[dof];
+    }
+    // The error of the corrected DoFs against the reference itself, not the moved target.
+    for (size_t j = 0; j < dofs.size(); ++j) {
+      const double raw = perr[dofs[j]] + w.correction[j];
+      pose += raw * raw - perr[dofs[j]] * perr[dofs[j]];
+    }
+    pose /= std::max(1, m->nu);
+    const Vector3d root(d->qpos), ref_root(ref.q.data());
+    const double root_err = (root - ref_root).squaredNorm();
+    if (std::sqrt(root_err) > tc.fall_root_drift) *fell = true;
+    const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
+    const double rot = q.angularDistance(qr);
+    const Vector3d com(d->subtree_com);
+    const double com_err = (com - ref.com).squaredNorm();
+    double com_vel = 0;
+    const double h = kGeometryEvery * control_every * m->opt.timestep;
+    if (have_prev) com_vel = ((com - w.prev_com) / h - (ref.com - w.prev_ref_com) / h).squaredNorm();
+    w.prev_com = com;
+    w.prev_ref_com = ref.com;
+    double ee = 0;
+    for (int b : effector_bodies) ee += (Vector3d(d->xpos + 3 * b) - Vector3d(ref.body_pos.data() + 3 * b)).squaredNorm();
+    if (!effector_bodies.empty()) ee /= effector_bodies.size();
+    double contact = 0;
+    for (int g : foot_geoms) {
+      bool touching = false;
+      for (int c = 0; c < d->ncon && !touching; ++c) touching = d->contact[c].geom1 == g || d->contact[c].geom2 == g;
+      const bool held = ref.geom_low[g] <= kHoldHeight;
+      contact += touching != held ? 1.0 : 0.0;
+    }
+    if (!foot_geoms.empty()) contact /= foot_geoms.size();
+    for (int c = 0; c < d->ncon; ++c) {
+      const mjContact& con = d->contact[c];
+      const int other = con.geom1 == ground ? con.geom2 : con.geom2 == ground ? con.geom1 : -1;
+      if (other >= 0 && ref.geom_low[other] > tc.fall_contact_height) *fell = true;
+    }
+    double effort = 0;
+    for (int a = 0; a < m->nu; ++a) {
+      const double s = w.controller->strength()[w.controller->actuator_dof()[a]];
+      effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
+    }
+    effort /= std::max(1, m->nu);
+    return sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
+           sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort;
+  }
+};
+
+}  // namespace
+
+SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
+                                  long n_steps, int control_every, const SearchHooks& hooks) {
+  const auto wall_start = std::chrono::steady_clock::now();
+  const mjModel* m = compiled.model();
+  const SamplingConfig& sc = tc.sampling;
+  const double control_dt = control_every * m->opt.timestep;
+  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, -1, compiled.total_mass()};
+  s.n_control = (n_steps + control_every - 1) / control_every;
+  s.window_steps = std::max(1L, std::lround(sc.window / control_dt));
+  s.lookahead_steps = std::max(0L, std::lround(sc.lookahead / control_dt));
+  s.ground = mj_name2id(m, mjOBJ_GEOM, "ground");
+
+  // The reference, computed in the order Track computes it (so the values are the same bits):
+  // step 0 twice (the initial state, then the first control step), then 1, 2, ...
+  ReferenceStream stream(clip, compiled, t0, control_dt);
+  const RefStep initial = stream.Next(0);
+  const long n_refs = s.n_control + s.lookahead_steps + 1;
+  s.refs.reserve(n_refs);
+  for (long k = 0; k < n_refs; ++k) s.refs.push_back(stream.Next(k));
+
+  // Corrected DoFs: the actuated DoFs of the roles with a sigma.
+  for (size_t j = 0; j < compiled.joints().size(); ++j) {
+    const sim::JointDofs& jd = compiled.joints()[j];
+    const double sg = sc.sigma[static_cast<int>(compiled.segments()[j + 1].role)];
+    if (sg <= 0 || jd.count == 0) continue;
+    for (int k = 0; k < jd.count; ++k) {
+      s.dofs.push_back(jd.dof_adr + k);
+      s.sigma.push_back(sg);
+    }
+  }
+  for (const sim::SegmentInfo& seg : compiled.segments()) {
+    if (seg.body < 0) continue;
+    if (seg.role == sim::Role::kHand || seg.role == sim::Role::kFoot || seg.role == sim::Role::kHead) s.effector_bodies.push_back(seg.body);
+  }
+  for (int g = 0; g < m->ngeom; ++g) {
+    const int b = m->geom_bodyid[g];
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body == b && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) s.foot_geoms.push_back(g);
+    }
+  }
+  const int dims = static_cast<int>(s.dofs.size());
+
+  int threads = hooks.threads > 0 ? hooks.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::max(1, std::min(threads, sc.samples));
+  std::vector<Worker> workers(threads);
+  for (Worker& w : workers) {
+    w.data.reset(mj_makeData(m));
+    w.controller = std::make_unique<Controller>(compiled, tc);
+    w.controller->corrected_dofs = s.dofs;
+    w.correction.assign(dims, 0.0);
+  }
+
+  SamplingOutcome out;
+  out.plan.window_steps = s.window_steps;
+  out.plan.dims = dims;
+  out.plan_dofs = s.dofs;
+  out.samples_per_window = sc.samples * sc.iterations;
+  const long n_windows = (s.n_control + s.window_steps - 1) / s.window_steps;
+
+  // Window start states (index w: the state before window w), kept for backtracking.
+  std::vector<std::optional<SimState>> starts(1);
+  {
+    sim::MjDataPtr d0(mj_makeData(m));
+    InitialState(m, initial, d0.get());
+    starts[0].emplace();
+    starts[0]->Save(m, d0.get());
+  }
+  std::vector<std::vector<double>> knots;
+  std::vector<double> window_cost;
+  std::vector<int> attempts(n_windows, 0);
+  std::vector<char> window_failed;
+  int backtracks_left = sc.max_backtracks;
+  const std::vector<double> zeros(dims, 0.0);
+
+  struct Candidate {
+    std::vector<double> c;
+    double cost = 0;
+    bool fell = false;
+  };
+  std::vector<Candidate> cand(sc.samples);
+  long w = 0;
+  while (w < n_windows) {
+    ++out.window_searches;
+    const long k0 = w * s.window_steps;
+    const long k_commit = std::min(k0 + s.window_steps, s.n_control);
+    const long k_end = k0 + s.window_steps + s.lookahead_steps;
+    const std::vector<double>& prev = w > 0 ? knots[w - 1] : zeros;
+    const double boost = std::pow(2.0, attempts[w]);
+    std::vector<double> mean = prev, sd(dims);
+    for (int j = 0; j < dims; ++j) sd[j] = s.sigma[j] * boost;
+    Candidate best;
+    best.cost = std::numeric_limits<double>::infinity();
+    for (int it = 0; it < sc.iterations; ++it) {
+      for (int j = 0; j < sc.samples; ++j) {
+        Normal normal(StreamSeed(tc.seed, w, attempts[w], it, j));
+        cand[j].c.resize(dims);
+        for (int q = 0; q < dims; ++q) {
+          const double limit = 3 * s.sigma[q] * boost;
+          const double z = (it == 0 && j == 0) ? 0.0 : normal();
+          cand[j].c[q] = std::clamp(mean[q] + sd[q] * z, -limit, limit);
+        }
+      }
+      // Rollouts in parallel: sample j goes to worker j % threads; every result lands in its own slot.
+      std::vector<long> steps(threads, 0);
+      auto run = [&](int t) {
+        for (int j = t; j < sc.samples; j += threads) {
+          starts[w]->Load(m, workers[t].data.get());
+          cand[j].cost = s.Rollout(workers[t], k0, k0, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t]);
+        }
+      };
+      if (threads == 1) {
+        run(0);
+      } else {
+        std::vector<std::thread> pool;
+        for (int t = 0; t < threads; ++t) pool.emplace_back(run, t);
+        for (auto& th : pool) th.join();
+      }
+      for (long n : steps) out.rollout_steps += n;
+      // Fixed-order reduction: by cost, ties by sample index.
+      std::vector<int> order(sc.samples);
+      std::iota(order.begin(), order.end(), 0);
+      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+      if (cand[order[0]].cost < best.cost) best = cand[order[0]];
+      const int ne = std::max(1, std::min(sc.elites, sc.samples));
+      for (int q = 0; q < dims; ++q) {
+        double mu = 0, var = 0;
+        for (int e = 0; e < ne; ++e) mu += cand[order[e]].c[q];
+        mu /= ne;
+        for (int e = 0; e < ne; ++e) var += (cand[order[e]].c[q] - mu) * (cand[order[e]].c[q] - mu);
+        mean[q] = mu;
+        sd[q] = std::max(0.3 * s.sigma[q], std::sqrt(var / ne));
+      }
+    }
+    // Every sample fell: back up a few windows (as far as kept start states reach) and search
+    // them again with wider sampling.
+    long back = std::min<long>(sc.backtrack_windows, w);
+    while (back > 0 && !starts[w - back]) --back;
+    if (best.fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
+      --backtracks_left;
+      ++out.backtracks;
+      for (long b = w - back; b <= w; ++b) ++attempts[b];
+      w -= back;
+      knots.resize(w);
+      window_cost.resize(w);
+      window_failed.resize(w);
+      starts.resize(w + 1);
+      continue;
+    }
+    // Commit: the window again with the best correction, to the next start state (the same
+    // bits as the rollout's first part).
+    Worker& w0 = workers[0];
+    starts[w]->Load(m, w0.data.get());
+    bool fell_commit = false;
+    long commit_steps = 0;
+    s.Rollout(w0, k0, k0, k_commit, n_steps, prev, best.c, false, &fell_commit, &commit_steps);
+    out.rollout_steps += commit_steps;
+    knots.push_back(best.c);
+    window_cost.push_back(best.cost);
+    window_failed.push_back(best.fell ? 1 : 0);
+    starts.emplace_back(std::in_place);
+    starts.back()->Save(m, w0.data.get());
+    ++w;
+    // Keep only the start states a backtrack can reach.
+    for (long b = 0; b + sc.backtrack_windows + 1 < static_cast<long>(starts.size()); ++b) {
+      if (starts[b]) starts[b].reset();
+    }
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+    const double done_s = k_commit * control_dt;
+    if (hooks.progress) hooks.progress(done_s, s.n_control * control_dt);
+    if (hooks.status) {
+      const double rate = wall > 0 ? done_s / wall : 0.0;
+      const double eta = rate > 0 ? (s.n_control * control_dt - done_s) / rate : 0.0;
+      hooks.status(fmt::format("sampling: window {}/{}  best cost {:.3g}{}  backtracks {}  {:.2f} clip-s per wall-s  ETA {:.0f} s", w, n_windows,
+                               best.cost, best.fell ? " (fell)" : "", out.backtracks, rate, eta));
+    }
+  }
+  out.plan.knots = std::move(knots);
+  out.windows = static_cast<int>(n_windows);
+  out.failed_windows = static_cast<int>(std::count(window_failed.begin(), window_failed.end(), 1));
+  const double scored_per_window = std::max(1.0, static_cast<double>(s.window_steps + s.lookahead_steps) / kGeometryEvery);
+  out.cost_final = window_cost.empty() ? 0.0 : std::accumulate(window_cost.begin(), window_cost.end(), 0.0) / (window_cost.size() * scored_per_window);
+  const SimState& last = *starts.back();
+  out.qpos_end.assign(last.v.begin(), last.v.begin() + m->nq);
+  out.qvel_end.assign(last.v.begin() + m->nq, last.v.begin() + m->nq + m->nv);
+  return out;
+}
+
+}  // namespace charsim::control::internal

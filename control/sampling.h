@@ -1,0 +1,36 @@
+// The sampling tracker's search (not installed API): SAMCON-style windows of cross-entropy
+// sampling over corrections of stable PD's targets, rolled out exactly on copies of mjData.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "control/internal.h"
+
+namespace charsim::control::internal {
+
+struct SamplingOutcome {
+  CorrectionPlan plan;
+  std::vector<int> plan_dofs;   // the corrected DoFs (nv indices)
+  int samples_per_window = 0;   // samples x iterations
+  int windows = 0;              // windows committed (after backtracking)
+  int window_searches = 0;      // windows searched, backtracks included
+  int backtracks = 0;
+  long rollout_steps = 0;       // physics steps of all rollouts
+  double cost_final = 0;        // mean cost per scored step of the committed run
+  int failed_windows = 0;       // committed windows whose best sample still fell
+  std::vector<double> qpos_end, qvel_end;  // the committed final state, to check the replay
+};
+
+struct SearchHooks {
+  std::function<void(double, double)> progress;
+  std::function<void(const std::string&)> status;
+  int threads = 0;
+};
+
+// Searches from the initial state over `n_steps` physics steps.
+SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& config,
+                                  double t0, long n_steps, int control_every, const SearchHooks& hooks);
+
+}  // namespace charsim::control::internal

@@ -1,0 +1,137 @@
+// The sampling tracker: byte-identical results for any thread count, zero external force, exact
+// replay of the search's choices, state copies that continue a simulation bit for bit.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "control/internal.h"
+#include "control/tracker.h"
+#include "model/bvh.h"
+#include "model/config.h"
+#include "model/error.h"
+#include "model/keyframe_io.h"
+#include "tests/test_support.h"
+
+namespace charsim::control {
+namespace {
+
+// The embedded keyframed walk cut to its first `seconds`, as fixed-interval frames.
+model::Clip ShortWalk(double seconds) {
+  model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  clip.keyframes.reset();
+  const int n = static_cast<int>(seconds / clip.motion.frame_time) + 1;
+  clip.motion.frames.resize(std::min<size_t>(n, clip.motion.frames.size()));
+  return clip;
+}
+
+// A small search (fast enough for a unit test) on the sampling tracker.
+YAML::Node SmallSearch(uint64_t seed = 7) {
+  YAML::Node config = DefaultConfig();
+  for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=6", "control.sampling.iterations=2",
+                              "control.sampling.elites=2", "control.sampling.lookahead=0.1"}) {
+    SetConfigValue(config, s);
+  }
+  SetConfigValue(config, "seed=" + std::to_string(seed));
+  return config;
+}
+
+std::string Bvh(const model::Clip& clip, const TrackResult& r) {
+  std::ostringstream out;
+  model::WriteBvh(out, clip.skeleton, clip.layout, r.motion);
+  return out.str();
+}
+
+TEST(Sampling, SameSeedGivesByteIdenticalBvhWithOneAndTwoThreads) {
+  const model::Clip clip = ShortWalk(0.6);
+  TrackHooks one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const TrackResult a = Track(clip, SmallSearch(), one);
+  const TrackResult b = Track(clip, SmallSearch(), two);
+  EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
+  for (const char* key : {"mpjpe_m", "cost_final", "rollout_steps", "backtracks", "windows"}) EXPECT_EQ(a.report[key], b.report[key]) << key;
+  // A different seed draws different samples, so the run differs.
+  const TrackResult c = Track(clip, SmallSearch(8), two);
+  EXPECT_NE(Bvh(clip, a), Bvh(clip, c));
+}
+
+TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
+  const model::Clip clip = ShortWalk(0.6);
+  const TrackResult r = Track(clip, SmallSearch());
+  const auto& rep = r.report;
+  EXPECT_EQ(rep["tracker"], "sampling");
+  EXPECT_EQ(rep["assist_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_TRUE(rep["replay_exact"].get<bool>()) << rep.dump(2);
+  EXPECT_EQ(rep["samples_per_window"].get<int>(), 12);
+  EXPECT_EQ(rep["windows"].get<int>(), 6);  // 0.6 s in 0.1 s windows
+  EXPECT_GT(rep["rollout_steps"].get<long>(), 12L * 6 * 0.2 * 1200 * 0.5);
+  EXPECT_GE(rep["backtracks"].get<int>(), 0);
+  EXPECT_GT(rep["cost_final"].get<double>(), 0.0);
+  EXPECT_GT(rep["corrected_dofs"].get<int>(), 10);
+  EXPECT_LE(rep["max_torque_ratio"].get<double>(), 1.0);
+}
+
+TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
+  // Stable PD alone falls at 0.79 s; the search, with the same strength and no external force,
+  // must get past it.
+  const model::Clip clip = ShortWalk(1.2);
+  YAML::Node spd = DefaultConfig();
+  const TrackResult plain = Track(clip, spd);
+  ASSERT_TRUE(plain.report["fell"].get<bool>());
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  const TrackResult searched = Track(clip, config);
+  EXPECT_EQ(searched.report["assist_impulse_Ns"].get<double>(), 0.0);
+  const double plain_fall = plain.report["fall_time_s"].get<double>();
+  const double searched_fall = searched.report["fell"].get<bool>() ? searched.report["fall_time_s"].get<double>() : 1e9;
+  EXPECT_GT(searched_fall, plain_fall + 0.2) << searched.report.dump(2);
+}
+
+TEST(Sampling, BadSettingsAreErrors) {
+  const model::Clip clip = ShortWalk(0.2);
+  for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
+                                "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2"}) {
+    YAML::Node config = SmallSearch();
+    SetConfigValue(config, bad);
+    EXPECT_THROW(Track(clip, config), InputError) << bad;
+  }
+}
+
+TEST(Sampling, SavedStateContinuesBitForBit) {
+  const model::Clip clip = ShortWalk(0.5);
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  const mjModel* m = compiled.model();
+  sim::MjDataPtr a(mj_makeData(m)), b(mj_makeData(m));
+  internal::ReferenceStream stream(clip, compiled, 0.0, 2 * m->opt.timestep);
+  internal::InitialState(m, stream.Next(0), a.get());
+  for (int a_ = 0; a_ < m->nu; ++a_) a->ctrl[a_] = 5.0 * std::sin(a_);
+  for (int i = 0; i < 200; ++i) mj_step(m, a.get());
+  internal::SimState saved;
+  saved.Save(m, a.get());
+  // b has run something else first: stale contacts and constraint rows must not matter.
+  for (int i = 0; i < 30; ++i) mj_step(m, b.get());
+  saved.Load(m, b.get());
+  for (int i = 0; i < 300; ++i) {
+    mj_step(m, a.get());
+    mj_step(m, b.get());
+  }
+  for (int k = 0; k < m->nq; ++k) ASSERT_EQ(a->qpos[k], b->qpos[k]) << k;
+  for (int k = 0; k < m->nv; ++k) ASSERT_EQ(a->qvel[k], b->qvel[k]) << k;
+}
+
+TEST(Sampling, CorrectionPlanRampsBetweenKnots) {
+  internal::CorrectionPlan plan;
+  plan.window_steps = 4;
+  plan.dims = 1;
+  plan.knots = {{0.4}, {-0.4}};
+  double c = 0;
+  const double expected[] = {0.1, 0.2, 0.3, 0.4, 0.2, 0.0, -0.2, -0.4, -0.4, -0.4};
+  for (int k = 0; k < 10; ++k) {
+    plan.At(k, &c);
+    EXPECT_NEAR(c, expected[k], 1e-15) << k;
+  }
+}
+
+}  // namespace
+}  // namespace charsim::control
