@@ -319,7 +319,10 @@ int RunExperiment(const Experiment& experiment, const ExperimentOptions& options
           }
         }
         const model::Clip clip = model::ReadMotionFile(run.motion);
-        const control::TrackResult result = control::Track(clip, run.config);
+        // Runs at once share the cores: each sampling search gets cores / jobs threads.
+        control::TrackHooks hooks;
+        hooks.threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / jobs);
+        const control::TrackResult result = control::Track(clip, run.config, hooks);
         model::BvhWriteOptions wo;
         if (!clip.raw_channels.empty()) {
           wo.hint_channels = &clip.raw_channels;

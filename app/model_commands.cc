@@ -13,7 +13,9 @@
 #include "model/error.h"
 #include "model/file_util.h"
 #include "model/keyframe_io.h"
+#include "model/gltf.h"
 #include "model/kinematics.h"
+#include "model/skin.h"
 
 namespace charsim::app {
 namespace {
@@ -74,6 +76,26 @@ struct ConvertOptions {
   double fps = 0;
   std::string order;
 };
+
+struct ExportOptions {
+  std::string input, output;
+  int cells = 64;
+  double radius = 0.035;
+  std::string unit, up;
+};
+
+int RunExport(const ExportOptions& o) {
+  const model::Clip clip = LoadClip(o.input, o.unit, o.up);
+  if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
+  if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
+  const model::Posture bind = model::Posture::Rest(clip.skeleton.num_joints());
+  const model::SkinModel skin = model::GenerateSkin(clip.skeleton, bind, model::BoneCapsules(clip.skeleton, bind, o.radius), o.cells);
+  model::WriteGlb(o.output, skin, clip.motion, clip.units);
+  std::cout << fmt::format("charsim export: {} frames, {} joints, a generated skin of {} vertices and {} triangles; wrote {}\n",
+                           clip.motion.num_frames(), clip.skeleton.num_joints(), skin.bind_mesh().positions.size(),
+                           skin.bind_mesh().triangles.size(), o.output);
+  return 0;
+}
 
 int RunConvert(const ConvertOptions& o) {
   model::Clip clip = LoadClip(o.input, "", "");
@@ -171,6 +193,16 @@ void AddModelCommands(CLI::App& app, int* exit_code) {
   c->add_option("--fps", conv->fps, "Resample to this frame rate (Hz)")->check(CLI::PositiveNumber);
   c->add_option("--rotation-order", conv->order, "Write every 3-rotation joint in this Euler order (e.g. ZXY)");
   c->callback([conv, exit_code] { *exit_code = Guard([&] { return RunConvert(*conv); }); });
+
+  auto ex = std::make_shared<ExportOptions>();
+  c = app.add_subcommand("export", "glTF 2.0 binary (.glb): the skeleton as a skin, a generated body mesh, the motion as an animation");
+  c->add_option("IN", ex->input, "BVH, keyframe YAML or .glb")->required();
+  c->add_option("-o,--output", ex->output, ".glb to write")->required();
+  c->add_option("--cells", ex->cells, "Mesh resolution: grid cells along the body's longest side")->capture_default_str()->check(CLI::Range(8, 256));
+  c->add_option("--radius", ex->radius, "Limb radius as a fraction of the body's size")->capture_default_str()->check(CLI::Range(0.005, 0.2));
+  c->add_option("--unit", ex->unit, "The file's length unit (m, cm, mm, inch, cmu); default: detect");
+  c->add_option("--up", ex->up, "The file's up axis (x, y, z); default: detect");
+  c->callback([ex, exit_code] { *exit_code = Guard([&] { return RunExport(*ex); }); });
 
   auto pos = std::make_shared<PositionsOptions>();
   c = app.add_subcommand("positions", "World position of every joint and end site per frame (CSV, file units and axes)");

@@ -83,6 +83,7 @@ control:
       end_effector: 5        # hands, feet, head positions, mean m²
       contact: 0.5           # fraction of foot geoms whose ground contact differs from the reference's
       effort: 0.01           # mean of (torque / strength)²
+      correction: 1          # mean squared target correction, rad² (keeps corrections from wandering)
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

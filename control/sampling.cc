@@ -178,7 +178,10 @@ struct Search {
       effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
     }
     effort /= std::max(1, m->nu);
-    return sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
+    double corr = 0;
+    for (double c : w.correction) corr += c * c;
+    if (!w.correction.empty()) corr /= w.correction.size();
+    return sc.w_correction * corr + sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
            sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort;
   }
 };
@@ -283,8 +286,12 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
         cand[j].c.resize(dims);
         for (int q = 0; q < dims; ++q) {
           const double limit = 3 * s.sigma[q] * boost;
-          const double z = (it == 0 && j == 0) ? 0.0 : normal();
-          cand[j].c[q] = std::clamp(mean[q] + sd[q] * z, -limit, limit);
+          // The first iteration's first two samples: the previous choice held, and halved.
+          double value = 0;
+          if (it == 0 && j == 0) value = mean[q];
+          else if (it == 0 && j == 1) value = 0.5 * mean[q];
+          else value = mean[q] + sd[q] * normal();
+          cand[j].c[q] = std::clamp(value, -limit, limit);
         }
       }
       // Rollouts in parallel: sample j goes to worker j % threads; every result lands in its own slot.

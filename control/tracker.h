@@ -59,7 +59,7 @@ struct SamplingConfig {
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
   double w_pose = 1, w_root = 10, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
-         w_effort = 0.01;
+         w_effort = 0.01, w_correction = 1;
 };
 
 // Everything a track job reads from the effective config.

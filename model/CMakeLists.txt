@@ -1,5 +1,5 @@
 # charsim::model: skeleton, posture, motion, rotations, kinematics, BVH and keyframe I/O.
-# Depends on Eigen, yaml-cpp and fmt only (no MuJoCo, no GLFW).
+# Depends on Eigen, yaml-cpp, fmt and nlohmann-json (glTF) only (no MuJoCo, no GLFW).
 set(CHARSIM_EMBEDDED
   configs/defaults.yaml
   configs/characters/default.yaml
@@ -12,7 +12,7 @@ charsim_embed_files(${CMAKE_CURRENT_BINARY_DIR}/embedded_files.cc ${CHARSIM_EMBE
 
 configure_file(version.h.in ${PROJECT_BINARY_DIR}/generated/model/version.h @ONLY)
 add_library(charsim_model
-  bvh.cc clip.cc config.cc embedded.cc error.cc file_util.cc keyframe_io.cc kinematics.cc motion.cc
+  bvh.cc clip.cc config.cc embedded.cc error.cc file_util.cc keyframe_io.cc kinematics.cc motion.cc skin.cc gltf.cc
   rotation.cc skeleton.cc yaml_util.cc ${CMAKE_CURRENT_BINARY_DIR}/embedded_files.cc)
 add_library(charsim::model ALIAS charsim_model)
 set_target_properties(charsim_model PROPERTIES EXPORT_NAME model OUTPUT_NAME charsim_model)
@@ -20,7 +20,7 @@ target_include_directories(charsim_model PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/charsim>)
-target_link_libraries(charsim_model PUBLIC Eigen3::Eigen yaml-cpp PRIVATE fmt::fmt)
+target_link_libraries(charsim_model PUBLIC Eigen3::Eigen yaml-cpp PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
 install(TARGETS charsim_model EXPORT charsimTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(FILES ${PROJECT_BINARY_DIR}/generated/model/version.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/charsim/model)

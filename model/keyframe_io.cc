@@ -10,6 +10,7 @@
 #include "model/error.h"
 #include "model/embedded.h"
 #include "model/file_util.h"
+#include "model/gltf.h"
 #include "model/yaml_util.h"
 
 namespace charsim::model {
@@ -229,7 +230,8 @@ Clip ReadMotionFile(const std::string& path, const BvhReadOptions& bvh_options) 
     }
     return ReadBvhFile(path, bvh_options);
   }
-  throw InputError(path, 0, "expected a .bvh, .yaml or .yml motion file");
+  if (EndsWith(lower, ".glb")) return ReadGlb(path);
+  throw InputError(path, 0, "expected a .bvh, .glb, .yaml or .yml motion file");
 }
 
 }  // namespace charsim::model

@@ -6,7 +6,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
 #include <map>
+#include <vector>
 #include <sstream>
 
 #include "tests/test_support.h"
@@ -32,6 +34,78 @@ Positions ReadCsv(const std::string& path) {
     out[{std::stoi(frame), joint}] = {std::stod(x), std::stod(y), std::stod(z)};
   }
   return out;
+}
+
+// A CSV with a header naming frame, joint, x, y, z among its columns (charsim positions adds time).
+Positions ReadCsvByHeader(const std::string& path) {
+  Positions out;
+  std::ifstream in(path);
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> names;
+  {
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) names.push_back(c);
+  }
+  auto col = [&](const char* n) { return static_cast<size_t>(std::find(names.begin(), names.end(), n) - names.begin()); };
+  const size_t fi = col("frame"), ji = col("joint"), xi = col("x");
+  while (std::getline(in, line)) {
+    std::vector<std::string> v;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) v.push_back(c);
+    if (v.size() < names.size()) continue;
+    out[{std::stoi(v[fi]), v[ji]}] = {std::stod(v[xi]), std::stod(v[xi + 1]), std::stod(v[xi + 2])};
+  }
+  return out;
+}
+
+double WorstDistance(const Positions& ref, const Positions& got, size_t* compared) {
+  double worst = 0;
+  *compared = 0;
+  for (const auto& [key, p] : got) {
+    const auto it = ref.find(key);
+    if (it == ref.end()) continue;
+    ++*compared;
+    worst = std::max(worst, std::hypot(p[0] - it->second[0], p[1] - it->second[1], p[2] - it->second[2]));
+  }
+  return worst;
+}
+
+// charsim export's .glb read by Blender's glTF importer and by three.js's GLTFLoader: every bone
+// where our own kinematics puts the joint, every frame (the keyframed walk is in metres, Y up, as
+// glTF is).
+TEST(Interop, BlenderReadsOurGlbLikeOurKinematics) {
+  if (charsim::testing::RunCommand("command -v blender") != 0) GTEST_SKIP() << "blender is not installed: skipping the Blender glTF check";
+  charsim::testing::TempDir dir;
+  std::string out;
+  const std::string cli = charsim::testing::CharsimBinary();
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " export configs/motions/walk.yaml -o " + dir.file("walk.glb"), &out), 0) << out;
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " positions configs/motions/walk.yaml -o " + dir.file("ref.csv"), &out), 0) << out;
+  const std::string tool = charsim::testing::SourceDir() + "/scripts/interop/blender_gltf_positions.py";
+  ASSERT_EQ(charsim::testing::RunCommand("blender -b --factory-startup --python " + tool + " -- " + dir.file("walk.glb") + " " + dir.file("bl.csv") + " 30", &out), 0) << out;
+  ASSERT_NE(out.find("charsim-interop: 21 bones, frames 0..150, 1 meshes"), std::string::npos) << out;
+  size_t n = 0;
+  const double worst = WorstDistance(ReadCsvByHeader(dir.file("ref.csv")), ReadCsvByHeader(dir.file("bl.csv")), &n);
+  EXPECT_EQ(n, 151u * 21u);
+  EXPECT_LT(worst, 1e-5);  // metres; float32 in the file
+}
+
+TEST(Interop, ThreejsReadsOurGlbLikeOurKinematics) {
+  const std::string three = charsim::testing::SourceDir() + "/build/interop";
+  if (charsim::testing::RunCommand("command -v node >/dev/null && test -d " + three + "/node_modules/three") != 0) {
+    GTEST_SKIP() << "node or three.js is absent: run scripts/interop/setup-threejs.sh to check the glb with three.js's GLTFLoader";
+  }
+  charsim::testing::TempDir dir;
+  std::string out;
+  const std::string cli = charsim::testing::CharsimBinary();
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " export configs/motions/walk.yaml -o " + dir.file("walk.glb"), &out), 0) << out;
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " positions configs/motions/walk.yaml -o " + dir.file("ref.csv"), &out), 0) << out;
+  ASSERT_EQ(charsim::testing::RunCommand("cd " + three + " && node threejs_gltf_positions.mjs " + dir.file("walk.glb") + " " + dir.file("t.csv"), &out), 0) << out;
+  ASSERT_NE(out.find("charsim-interop: 21 bones, 151 samples"), std::string::npos) << out;
+  size_t n = 0;
+  const double worst = WorstDistance(ReadCsvByHeader(dir.file("ref.csv")), ReadCsvByHeader(dir.file("t.csv")), &n);
+  EXPECT_EQ(n, 151u * 21u);
+  EXPECT_LT(worst, 1e-5);
 }
 
 TEST(Interop, BlenderReadsOurBvhLikeTheOriginal) {

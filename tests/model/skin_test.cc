@@ -1,0 +1,155 @@
+// The one-skin model and glTF: exact rest skinning, rigid single-segment vertices, a closed
+// generated surface, and glTF round trips through our own importer.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+
+#include "model/error.h"
+#include "model/gltf.h"
+#include "model/keyframe_io.h"
+#include "model/kinematics.h"
+#include "model/skin.h"
+#include "tests/test_support.h"
+
+namespace charsim::model {
+namespace {
+
+SkinModel WalkSkin(const Clip& clip, int cells = 48) {
+  const Posture bind = Posture::Rest(clip.skeleton.num_joints());
+  return GenerateSkin(clip.skeleton, bind, BoneCapsules(clip.skeleton, bind), cells);
+}
+
+TEST(Skin, RestPostureReproducesTheRestMeshExactly) {
+  const Clip clip = ReadMotionFile("configs/motions/walk.yaml");
+  const SkinModel skin = WalkSkin(clip);
+  SkeletonPose pose;
+  ForwardKinematics(clip.skeleton, skin.bind_posture(), &pose);
+  SkinMesh out;
+  skin.Skin(pose, &out);
+  ASSERT_EQ(out.positions.size(), skin.bind_mesh().positions.size());
+  for (size_t v = 0; v < out.positions.size(); ++v) {
+    ASSERT_EQ(out.positions[v], skin.bind_mesh().positions[v]) << v;
+    ASSERT_LT((out.normals[v] - skin.bind_mesh().normals[v]).norm(), 1e-6f) << v;
+  }
+  EXPECT_EQ(out.triangles, skin.bind_mesh().triangles);
+}
+
+TEST(Skin, AVertexWeightedToOneSegmentMovesRigidlyWithIt) {
+  const Clip clip = ReadMotionFile("configs/motions/walk.yaml");
+  const Skeleton& sk = clip.skeleton;
+  const Posture bind = Posture::Rest(sk.num_joints());
+  SkeletonPose bind_pose, pose;
+  ForwardKinematics(sk, bind, &bind_pose);
+  // One vertex per segment, fully on that segment, 5 cm off its origin.
+  SkinMesh mesh;
+  std::vector<VertexWeights> weights;
+  for (int s = 0; s < sk.num_segments(); ++s) {
+    mesh.positions.push_back((bind_pose.segment_positions[s] + Eigen::Vector3d(0.05, 0.02, -0.03)).cast<float>());
+    mesh.normals.push_back(Eigen::Vector3f::UnitX());
+    VertexWeights w;
+    w.segment = {static_cast<uint16_t>(s), 0, 0, 0};
+    weights.push_back(w);
+  }
+  const SkinModel skin(sk, mesh, weights, bind);
+  std::mt19937_64 rng(3);
+  SkinMesh out;
+  for (int trial = 0; trial < 20; ++trial) {
+    const Posture p = charsim::testing::RandomPosture(sk, rng, 1.5);
+    ForwardKinematics(sk, p, &pose);
+    skin.Skin(pose, &out);
+    for (int s = 0; s < sk.num_segments(); ++s) {
+      const Eigen::Vector3d local = bind_pose.segment_orientations[s].conjugate() * (mesh.positions[s].cast<double>() - bind_pose.segment_positions[s]);
+      const Eigen::Vector3d expected = pose.segment_positions[s] + pose.segment_orientations[s] * local;
+      EXPECT_LT((out.positions[s].cast<double>() - expected).norm(), 1e-5 * (1 + expected.norm())) << s;
+      EXPECT_LT((out.normals[s].cast<double>() - pose.segment_orientations[s] * (bind_pose.segment_orientations[s].conjugate() * Eigen::Vector3d::UnitX())).norm(), 1e-5);
+    }
+  }
+}
+
+TEST(Skin, TheGeneratedSurfaceIsClosedOrientedAndWeighted) {
+  const Clip clip = ReadMotionFile("configs/motions/walk.yaml");
+  const SkinModel skin = WalkSkin(clip);
+  const SkinMesh& m = skin.bind_mesh();
+  ASSERT_GT(m.triangles.size(), 1000u);
+  // Closed: every edge is shared by exactly two triangles, once in each direction.
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (const auto& t : m.triangles) {
+    for (int k = 0; k < 3; ++k) ++directed[{t[k], t[(k + 1) % 3]}];
+  }
+  for (const auto& [e, n] : directed) {
+    ASSERT_EQ(n, 1) << "edge used twice in one direction";
+    ASSERT_EQ(directed.count({e.second, e.first}), 1u) << "open edge " << e.first << "-" << e.second;
+  }
+  // Outward: the mesh encloses positive volume (divergence theorem).
+  double volume = 0;
+  for (const auto& t : m.triangles) volume += m.positions[t[0]].cast<double>().dot(m.positions[t[1]].cast<double>().cross(m.positions[t[2]].cast<double>())) / 6;
+  EXPECT_GT(volume, 0.02);  // m³: a 1.66 m body of thin capsules
+  EXPECT_LT(volume, 0.2);
+  for (const VertexWeights& w : skin.weights()) {
+    float sum = 0;
+    for (float x : w.weight) {
+      EXPECT_GE(x, 0.0f);
+      sum += x;
+    }
+    EXPECT_NEAR(sum, 1.0f, 1e-6f);
+  }
+  // Weights fall off across joints: some vertices blend two segments.
+  int blended = 0;
+  for (const VertexWeights& w : skin.weights()) blended += w.weight[1] > 0.2f ? 1 : 0;
+  EXPECT_GT(blended, 100);
+}
+
+TEST(Gltf, RoundTripThroughOurImporterReproducesJointPositions) {
+  std::vector<std::string> clips = {"configs/motions/walk.yaml"};
+  for (const std::string& c : charsim::testing::TrainClips()) {
+    if (c.find("cmu_12_01") != std::string::npos || c.find("fair1") != std::string::npos) clips.push_back(c);  // cm-like units, Y up; inches, Z up
+  }
+  charsim::testing::TempDir dir;
+  for (const std::string& path : clips) {
+    SCOPED_TRACE(path);
+    const Clip clip = ReadMotionFile(path);
+    const SkinModel skin = WalkSkin(clip, 24);
+    WriteGlb(dir.file("a.glb"), skin, clip.motion, clip.units);
+    const Clip back = ReadGlb(dir.file("a.glb"));
+    ASSERT_EQ(back.skeleton.num_segments(), clip.skeleton.num_segments());
+    ASSERT_EQ(back.motion.num_frames(), clip.motion.num_frames());
+    EXPECT_NEAR(back.motion.frame_time, clip.motion.frame_time, 1e-6);
+    // Positions in glTF's frame: metres, Y up.
+    Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+    if (clip.units.up_axis == 2) R = Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    SkeletonPose a, b;
+    double worst = 0;
+    for (int f = 0; f < clip.motion.num_frames(); f += 7) {
+      ForwardKinematics(clip.skeleton, clip.motion.frames[f], &a);
+      ForwardKinematics(back.skeleton, back.motion.frames[f], &b);
+      for (int s = 0; s < clip.skeleton.num_segments(); ++s) {
+        ASSERT_EQ(back.skeleton.segment(SegmentIndex(s)).name, clip.skeleton.segment(SegmentIndex(s)).name);
+        worst = std::max(worst, (clip.units.metres_per_unit * (R * a.segment_positions[s]) - b.segment_positions[s]).norm());
+      }
+    }
+    EXPECT_LT(worst, 1e-4);  // float32 in the file, metres
+  }
+}
+
+TEST(Gltf, MalformedFilesAreClearErrors) {
+  charsim::testing::TempDir dir;
+  charsim::testing::WriteText(dir.file("text.glb"), "not a glb at all");
+  EXPECT_THROW(ReadGlb(dir.file("text.glb")), InputError);
+  const Clip clip = ReadMotionFile("configs/motions/walk.yaml");
+  WriteGlb(dir.file("ok.glb"), WalkSkin(clip, 16), clip.motion, clip.units);
+  const std::string ok = charsim::testing::ReadText(dir.file("ok.glb"));
+  charsim::testing::WriteText(dir.file("cut.glb"), ok.substr(0, ok.size() / 2));
+  try {
+    ReadGlb(dir.file("cut.glb"));
+    FAIL() << "a truncated glb was read";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cut.glb"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ReadGlb(dir.file("missing.glb")), InputError);
+}
+
+}  // namespace
+}  // namespace charsim::model
