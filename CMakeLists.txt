@@ -13,6 +13,7 @@ option(CHARSIM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CHARSIM_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(CHARSIM_BUILD_SIM "Build sim/, control/ and the track job (needs MuJoCo)" ON)
 option(CHARSIM_BUILD_VIEWER "Build viewer/ and the view and render commands (needs GLFW, EGL, libpng)" ON)
+option(CHARSIM_WITH_ASSIMP "Read FBX and Collada motions through Assimp when it is installed" ON)
 option(CHARSIM_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CHARSIM_BUILD_FUZZ "Build the libFuzzer targets (clang)" OFF)
 message(STATUS "charsim ${PROJECT_VERSION}: build type ${CMAKE_BUILD_TYPE}, tests ${CHARSIM_BUILD_TESTS}, "

@@ -10,6 +10,7 @@
 #include "model/error.h"
 #include "model/embedded.h"
 #include "model/file_util.h"
+#include "model/assimp_io.h"
 #include "model/gltf.h"
 #include "model/yaml_util.h"
 
@@ -231,7 +232,10 @@ Clip ReadMotionFile(const std::string& path, const BvhReadOptions& bvh_options) 
     return ReadBvhFile(path, bvh_options);
   }
   if (EndsWith(lower, ".glb")) return ReadGlb(path);
-  throw InputError(path, 0, "expected a .bvh, .glb, .yaml or .yml motion file");
+  for (const char* ext : {".fbx", ".dae", ".gltf"}) {
+    if (EndsWith(lower, ext)) return ReadAssimpFile(path);
+  }
+  throw InputError(path, 0, "expected a .bvh, .glb, .gltf, .fbx, .dae, .yaml or .yml motion file");
 }
 
 }  // namespace charsim::model

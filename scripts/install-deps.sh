@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libyaml-cpp-dev libmujoco-dev libmujoco-samples libglfw3-dev libqhull-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev
-  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libpng-dev xvfb xauth
+  libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libpng-dev xvfb xauth libassimp-dev
 )
 
 # `install-deps.sh --fuzz` adds clang and its fuzzer/sanitizer runtimes for `make fuzz`;

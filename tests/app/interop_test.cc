@@ -76,6 +76,7 @@ double WorstDistance(const Positions& ref, const Positions& got, size_t* compare
 // glTF is).
 TEST(Interop, BlenderReadsOurGlbLikeOurKinematics) {
   if (charsim::testing::RunCommand("command -v blender") != 0) GTEST_SKIP() << "blender is not installed: skipping the Blender glTF check";
+  if (charsim::testing::RunCommand("/usr/bin/python3 -c 'import numpy'") != 0) GTEST_SKIP() << "python3-numpy is absent: Blender's glTF importer needs it";
   charsim::testing::TempDir dir;
   std::string out;
   const std::string cli = charsim::testing::CharsimBinary();

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "model/error.h"
+#include "model/assimp_io.h"
 #include "model/gltf.h"
 #include "model/keyframe_io.h"
 #include "model/kinematics.h"
@@ -149,6 +150,44 @@ TEST(Gltf, MalformedFilesAreClearErrors) {
     EXPECT_NE(std::string(e.what()).find("cut.glb"), std::string::npos) << e.what();
   }
   EXPECT_THROW(ReadGlb(dir.file("missing.glb")), InputError);
+}
+
+}  // namespace
+}  // namespace charsim::model
+
+namespace charsim::model {
+namespace {
+
+TEST(Assimp, FbxFromBlenderImportsWithTheBvhsJointPositions) {
+  if (!HaveAssimp()) GTEST_SKIP() << "built without Assimp (libassimp-dev): skipping the FBX import";
+  const std::string dir = charsim::testing::SourceDir() + "/tests/data/interop/";
+  const Clip bvh = ReadMotionFile(dir + "walk_short.bvh");
+  const Clip fbx = ReadMotionFile(dir + "walk_short.fbx");
+  ASSERT_EQ(fbx.motion.num_frames(), bvh.motion.num_frames());
+  EXPECT_NEAR(fbx.motion.frame_time, bvh.motion.frame_time, 1e-6);
+  EXPECT_EQ(fbx.units.name, "cm");  // Blender's FBX is in centimetres; the BVH in metres
+  SkeletonPose a, b;
+  double worst = 0;
+  int compared = 0;
+  for (int f = 0; f < bvh.motion.num_frames(); ++f) {
+    ForwardKinematics(bvh.skeleton, bvh.motion.frames[f], &a);
+    ForwardKinematics(fbx.skeleton, fbx.motion.frames[f], &b);
+    for (int s = 0; s < bvh.skeleton.num_segments(); ++s) {
+      const SegmentIndex t = fbx.skeleton.FindSegment(bvh.skeleton.segment(SegmentIndex(s)).name);
+      ASSERT_TRUE(t.is_valid()) << bvh.skeleton.segment(SegmentIndex(s)).name;
+      worst = std::max(worst, (a.segment_positions[s] - fbx.units.metres_per_unit * b.segment_positions[t.value()]).norm());
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, 11 * 21);
+  EXPECT_LT(worst, 1e-5);  // metres
+}
+
+TEST(Assimp, FilesWithoutAnimationOrUnreadableAreClearErrors) {
+  charsim::testing::TempDir dir;
+  charsim::testing::WriteText(dir.file("bad.fbx"), "; not an FBX file\n");
+  EXPECT_THROW(ReadMotionFile(dir.file("bad.fbx")), InputError);
+  EXPECT_THROW(ReadMotionFile(dir.file("missing.dae")), InputError);
 }
 
 }  // namespace
