@@ -17,7 +17,7 @@
 namespace charsim::sim {
 
 // The ground is at this fraction of the frames' lowest points (see Compile).
-constexpr double kGroundPercentile = 0.10;
+constexpr double kGroundPercentile = 0.0;
 namespace {
 
 constexpr double kPi = std::numbers::pi;
@@ -870,12 +870,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
   }
 
-  // Ground shift: the ground is put at a low percentile (kGroundPercentile) of the per-frame
-  // lowest point of the contact geoms (at most 500 evenly spread frames, the first included).
-  // The first frame alone would put a clip that starts in the air (mid-jump, a cartwheel) on the
-  // ground and push its later frames below it; the clip's single lowest point (one heel dig or a
-  // marker glitch) would start a body whose feet are a few centimetres higher in the air (CMU
-  // 12_01 began with a 4 cm free fall). Stance frames below it are pushed up by the contacts.
+  // Ground shift: the ground is put at a percentile (kGroundPercentile; 0: the lowest) of the
+  // per-frame lowest point of the contact geoms (at most 500 evenly spread frames, the first
+  // included). The first frame alone would put a clip that starts in the air (mid-jump, a
+  // cartwheel) on the ground and push its later frames below it. A higher percentile (0.1 was
+  // tried) starts fewer clips in the air but presses stance frames below it into the floor: the
+  // Bandai dance then "fell" at 44.7 s with assistance; a hovering first frame is instead lowered
+  // onto the ground when the simulation starts (control/ InitialState).
   c.ground_shift_ = 0.0;
   MjDataPtr data(mj_makeData(m));
   std::vector<double> frame_lowest;

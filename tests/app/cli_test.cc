@@ -13,7 +13,7 @@ using charsim::testing::RunCommand;
 std::string Cli() { return charsim::testing::CharsimBinary(); }
 
 TEST(Cli, HelpOnEverySubcommand) {
-  for (const char* c : {"info", "convert", "positions", "config show", "compile", "track"}) {
+  for (const char* c : {"info", "convert", "positions", "config show", "compile", "track", "export", "render", "view", "experiment"}) {
     std::string out;
     EXPECT_EQ(RunCommand(Cli() + " " + c + " --help", &out), 0) << c;
     EXPECT_NE(out.find("Usage"), std::string::npos) << c << ": " << out;

@@ -72,7 +72,7 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
 }
 
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
-  // Stable PD alone falls at 0.79 s; the search, with the same strength and no external force,
+  // Stable PD alone falls at 0.76 s; the search, with the same strength and no external force,
   // must get past it.
   const model::Clip clip = ShortWalk(1.2);
   YAML::Node spd = DefaultConfig();
