@@ -107,7 +107,8 @@ void WriteGlb(const std::string& path, const SkinModel& skin, const Motion& moti
       nrm[3 * v + k] = q[k];
     }
     for (int k = 0; k < 4; ++k) {
-      jts[4 * v + k] = skin.weights()[v].segment[k];
+      // An unused slot names joint 0 (the validator's ACCESSOR_JOINTS_USED_ZERO_WEIGHT).
+      jts[4 * v + k] = skin.weights()[v].weight[k] > 0 ? skin.weights()[v].segment[k] : 0;
       wts[4 * v + k] = skin.weights()[v].weight[k];
     }
   }

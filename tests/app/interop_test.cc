@@ -109,6 +109,25 @@ TEST(Interop, ThreejsReadsOurGlbLikeOurKinematics) {
   EXPECT_LT(worst, 1e-5);
 }
 
+TEST(Interop, KhronosValidatorAcceptsOurGlb) {
+  const std::string dir_js = charsim::testing::SourceDir() + "/build/interop";
+  if (charsim::testing::RunCommand("command -v node >/dev/null && test -d " + dir_js + "/node_modules/gltf-validator") != 0) {
+    GTEST_SKIP() << "node or gltf-validator is absent: run scripts/interop/setup-threejs.sh to validate the glb";
+  }
+  charsim::testing::TempDir dir;
+  std::string out;
+  const std::string cli = charsim::testing::CharsimBinary();
+  // Metres and Y up as glTF is, and a Z-up clip in inches that export converts.
+  std::vector<std::string> inputs = {"configs/motions/walk.yaml"};
+  const std::string fair = charsim::testing::SharedDir() + "/mocap/train/animdraw_fair1_jumping.bvh";
+  if (std::filesystem::exists(fair)) inputs.push_back(fair);
+  for (const std::string& in : inputs) {
+    ASSERT_EQ(charsim::testing::RunCommand(cli + " export " + in + " -o " + dir.file("a.glb"), &out), 0) << out;
+    ASSERT_EQ(charsim::testing::RunCommand("cd " + dir_js + " && node validate_gltf.mjs " + dir.file("a.glb"), &out), 0) << out;
+    EXPECT_NE(out.find("\"errors\":0,\"warnings\":0"), std::string::npos) << in << ": " << out;
+  }
+}
+
 TEST(Interop, BlenderReadsOurBvhLikeTheOriginal) {
   CHARSIM_REQUIRE_SHARED();
   if (charsim::testing::RunCommand("command -v blender") != 0) GTEST_SKIP() << "blender is not installed: skipping the Blender interop check";
