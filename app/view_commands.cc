@@ -128,6 +128,7 @@ void AddViewCommands(CLI::App& app, int* exit_code) {
   v->add_option("--camera", va->options.camera, "follow, front, top or fixed")->capture_default_str();
   v->add_option("--width", va->options.width, "Window width")->capture_default_str()->check(CLI::Range(64, 8192));
   v->add_option("--height", va->options.height, "Window height")->capture_default_str()->check(CLI::Range(64, 8192));
+  v->add_flag("--skin", va->options.view.skin, "Start with the skin shown (key S)");
   v->add_option("--quit-after", va->options.quit_after, "Close after this many seconds (scripts, smoke tests)")->check(CLI::NonNegativeNumber);
   v->add_option("--screenshot", va->options.screenshot, "Write the last frame shown as a PNG on close");
   v->callback([va, exit_code] { *exit_code = Guard([&] { return RunView(*va); }); });
@@ -146,6 +147,7 @@ void AddViewCommands(CLI::App& app, int* exit_code) {
   r->add_flag("--contacts", ra->options.view.contacts, "Draw contact points and forces");
   r->add_flag("--heat", ra->options.view.heat, "Colour bodies by torque / strength (with --track)");
   r->add_flag("--no-overlay", ra->no_overlay, "No text overlay");
+  r->add_flag("--skin", ra->options.view.skin, "Draw the one-skin body mesh instead of the capsules");
   r->callback([ra, exit_code] { *exit_code = Guard([&] { return RunRender(*ra); }); });
 }
 

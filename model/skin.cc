@@ -114,8 +114,14 @@ std::vector<Capsule> BoneCapsules(const Skeleton& skeleton, const Posture& bind,
   }
   const double height = std::isfinite(lo.x()) ? (hi - lo).maxCoeff() : 1.0;
   const double r = radius_fraction * height;
+  // Bones nearer the trunk carry more of the body: thicker by the share of segments below them.
+  std::vector<int> below(skeleton.num_segments(), 1);
+  for (int s = skeleton.num_segments() - 1; s > 0; --s) {
+    below[skeleton.joint(skeleton.segment(SegmentIndex(s)).parent_joint).parent.value()] += below[s];
+  }
   std::vector<Capsule> out;
   for (int s = 0; s < skeleton.num_segments(); ++s) {
+    const double share = static_cast<double>(below[s]) / skeleton.num_segments();
     const Segment& seg = skeleton.segment(SegmentIndex(s));
     std::vector<Vector3d> ends;
     for (JointIndex j : seg.child_joints) ends.push_back(skeleton.joint(j).parent_attachment);
@@ -124,7 +130,7 @@ std::vector<Capsule> BoneCapsules(const Skeleton& skeleton, const Posture& bind,
       const double len = e.norm();
       if (len < 1e-9 * height) continue;
       // Short bones (fingers, toes) get thinner capsules.
-      out.push_back({s, Vector3d::Zero(), e, std::min(r, 0.45 * len)});
+      out.push_back({s, Vector3d::Zero(), e, std::min(r * (0.7 + 1.6 * std::sqrt(share)), 0.45 * len)});
     }
   }
   return out;

@@ -62,7 +62,8 @@ struct Capsule {
 };
 
 // One capsule per bone (a segment to each child joint and end site), radius `radius_fraction` of
-// the skeleton's height in the bind posture (thinner for short bones).
+// the skeleton's size in the bind posture, times 0.7 + 1.6 sqrt(share of segments at and below
+// the bone's segment) (the trunk thicker than the limbs), at most 0.45 of the bone's length.
 std::vector<Capsule> BoneCapsules(const Skeleton& skeleton, const Posture& bind, double radius_fraction = 0.035);
 
 // A smooth closed surface around `capsules` in the bind posture (an implicit smooth union of the

@@ -7,11 +7,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 
 #include "model/error.h"
 #include "viewer/image.h"
 #include "viewer/offscreen.h"
+#include "viewer/skin_draw.h"
 
 namespace charsim::viewer {
 namespace {
@@ -80,6 +82,8 @@ RenderStats Render(Playback& playback, const RenderOptions& o) {
     throw std::runtime_error("headless OpenGL: MuJoCo's offscreen buffer is not available");
   }
   const mjrRect viewport = {0, 0, o.width, o.height};
+  std::unique_ptr<SkinOverlay> skin;
+  if (o.view.skin) skin = std::make_unique<SkinOverlay>(playback);
 
   FILE* ffmpeg = nullptr;
   std::string video_tmp;
@@ -102,6 +106,10 @@ RenderStats Render(Playback& playback, const RenderOptions& o) {
       const double t = k / o.fps;
       const FrameInfo info = scene.Update(playback, t, o.view);
       mjr_render(viewport, scene.scene(), &con);
+      if (skin) {
+        skin->Update(playback, scene.sim_data(), t);
+        skin->Draw(scene.scene(), viewport);
+      }
       if (o.overlay) {
         OverlayText(info, 1.0, &labels, &values);
         mjr_overlay(mjFONT_NORMAL, mjGRID_TOPLEFT, viewport, labels.c_str(), values.c_str(), &con);

@@ -88,6 +88,16 @@ FrameInfo Scene::Update(Playback& playback, double t, const ViewOptions& view) {
     for (int k = 0; k < 3; ++k) camera_.lookat[k] = sim_->xpos[3 * root_body_ + k];
   }
   mjv_updateScene(model_, sim_, &option_, nullptr, &camera_, mjCAT_ALL, &scene_);
+  // With the skin shown, the simulated body's own geoms leave the scene (the ground stays).
+  if (view.skin) {
+    int kept = 0;
+    for (int i = 0; i < scene_.ngeom; ++i) {
+      const mjvGeom& g = scene_.geoms[i];
+      if (g.objtype == mjOBJ_GEOM && model_->geom_bodyid[g.objid] > 0) continue;
+      scene_.geoms[kept++] = g;
+    }
+    scene_.ngeom = kept;
+  }
   const int nsolid = scene_.ngeom;
   // Torque heat map: green (idle) through yellow to red (at strength) on each body's own joints.
   if (view.heat && !torque_ratio_.empty()) {

@@ -18,6 +18,7 @@ struct ViewOptions {
   bool contacts = false;    // C: contact points and forces
   bool heat = false;        // T: colour bodies by torque / strength
   bool follow = true;       // camera tracks the pelvis
+  bool skin = false;        // S: the one-skin body mesh instead of the capsules
 };
 
 // Colours (RGBA) used by the scene; tests look for them.

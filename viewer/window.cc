@@ -7,9 +7,11 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <memory>
 #include <stdexcept>
 
 #include "viewer/image.h"
+#include "viewer/skin_draw.h"
 
 namespace charsim::viewer {
 
@@ -24,6 +26,7 @@ const char* const kKeyHelp =
     "T       colour joints by torque / strength\n"
     "L       loop on/off\n"
     "F       camera follows the pelvis on/off\n"
+    "S       the skin (one-skin body mesh) instead of the capsules\n"
     "H       this help\n"
     "mouse   left: orbit, right: pan, scroll / middle: zoom\n"
     "Esc     close";
@@ -62,6 +65,7 @@ void OnKey(GLFWwindow* w, int key, int, int action, int mods) {
     case GLFW_KEY_L: s.options.loop = !s.options.loop; break;
     case GLFW_KEY_F: s.options.view.follow = !s.options.view.follow; break;
     case GLFW_KEY_H: s.help = !s.help; break;
+    case GLFW_KEY_S: s.options.view.skin = !s.options.view.skin; break;
     default: break;
   }
 }
@@ -134,6 +138,7 @@ void RunWindow(Playback& playback, const WindowOptions& options) {
   glfwSetScrollCallback(window, OnScroll);
   const auto opened = std::chrono::steady_clock::now();
   auto last = opened;
+  std::unique_ptr<SkinOverlay> skin;
   Image shot;
   std::string labels, values;
   while (!glfwWindowShouldClose(window)) {
@@ -150,6 +155,11 @@ void RunWindow(Playback& playback, const WindowOptions& options) {
     mjrRect viewport = {0, 0, 0, 0};
     glfwGetFramebufferSize(window, &viewport.width, &viewport.height);  // HiDPI: pixels, not window units
     mjr_render(viewport, scene.scene(), &con);
+    if (s.options.view.skin) {
+      if (!skin) skin = std::make_unique<SkinOverlay>(playback);
+      skin->Update(playback, scene.sim_data(), s.t);
+      skin->Draw(scene.scene(), viewport);
+    }
     OverlayText(info, s.options.speed, &labels, &values);
     if (s.paused) labels += "\n(paused)";
     if (!playback.error().empty()) values += "\n" + playback.error();

@@ -80,6 +80,22 @@ TEST(Render, VideoThroughFfmpegOrAClearError) {
   EXPECT_EQ(std::distance(std::filesystem::directory_iterator(dir.path()), {}), 1) << "a temporary file was left";
 }
 
+TEST(Render, TheSkinReplacesTheCapsules) {
+  charsim::testing::TempDir dir;
+  std::string out;
+  const std::string base = Cli() + " render configs/motions/wave.yaml --track --frames 30:31 --width 320 --height 240 --no-overlay --no-ghost ";
+  ASSERT_EQ(RunCommand("env -u DISPLAY " + base + "--skin --out " + dir.file("skin"), &out), 0) << out;
+  ASSERT_EQ(RunCommand("env -u DISPLAY " + base + "--out " + dir.file("caps"), &out), 0) << out;
+  const Image skin = viewer::ReadPng(dir.file("skin/frame_000030.png"));
+  const Image caps = viewer::ReadPng(dir.file("caps/frame_000030.png"));
+  EXPECT_GT(BodyPixelsNearCentre(skin), 100);
+  // The skin is a different picture of the same body: the images differ, but not everywhere.
+  int differ = 0;
+  for (size_t i = 0; i < skin.rgb.size(); i += 3) differ += skin.rgb[i] != caps.rgb[i] || skin.rgb[i + 2] != caps.rgb[i + 2] ? 1 : 0;
+  EXPECT_GT(differ, 200);
+  EXPECT_LT(differ, 320 * 240 / 4);
+}
+
 TEST(Render, PngRoundTripIsExact) {
   charsim::testing::TempDir dir;
   Image a;
