@@ -2,6 +2,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <optional>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -88,11 +89,15 @@ int RunExport(const ExportOptions& o) {
   const model::Clip clip = LoadClip(o.input, o.unit, o.up);
   if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
   if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
+  // A .glb with its own skinned mesh keeps it; anything else gets a generated body.
+  std::optional<model::SkinModel> file_skin;
+  if (o.input.size() > 4 && o.input.substr(o.input.size() - 4) == ".glb") file_skin = model::ReadGlbSkin(o.input, clip.skeleton);
   const model::Posture bind = model::Posture::Rest(clip.skeleton.num_joints());
-  const model::SkinModel skin = model::GenerateSkin(clip.skeleton, bind, model::BoneCapsules(clip.skeleton, bind, o.radius), o.cells);
+  const model::SkinModel skin =
+      file_skin ? std::move(*file_skin) : model::GenerateSkin(clip.skeleton, bind, model::BoneCapsules(clip.skeleton, bind, o.radius), o.cells);
   model::WriteGlb(o.output, skin, clip.motion, clip.units);
-  std::cout << fmt::format("charsim export: {} frames, {} joints, a generated skin of {} vertices and {} triangles; wrote {}\n",
-                           clip.motion.num_frames(), clip.skeleton.num_joints(), skin.bind_mesh().positions.size(),
+  std::cout << fmt::format("charsim export: {} frames, {} joints, {} skin of {} vertices and {} triangles; wrote {}\n",
+                           clip.motion.num_frames(), clip.skeleton.num_joints(), file_skin ? "the file's" : "a generated", skin.bind_mesh().positions.size(),
                            skin.bind_mesh().triangles.size(), o.output);
   return 0;
 }

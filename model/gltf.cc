@@ -218,44 +218,80 @@ void WriteGlb(const std::string& path, const SkinModel& skin, const Motion& moti
   });
 }
 
-Clip ReadGlb(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path, 0, "cannot open file");
-  std::vector<uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  auto u32 = [&](size_t at) {
+namespace {
+
+// A loaded .glb: its JSON and binary chunk, with typed accessor reads.
+struct Glb {
+  std::string path;
+  std::vector<uint8_t> data;
+  json doc;
+  const uint8_t* bin = nullptr;
+  size_t bin_len = 0;
+
+  explicit Glb(const std::string& p) : path(p) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path, 0, "cannot open file");
+    data.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (U32(0) != 0x46546C67 || U32(4) != 2) throw InputError(path, 0, "not a glTF 2.0 binary (.glb)");
+    const uint32_t json_len = U32(12);
+    if (U32(16) != 0x4E4F534A || 20 + static_cast<size_t>(json_len) > data.size()) throw InputError(path, 0, "bad glb JSON chunk");
+    doc = json::parse(data.begin() + 20, data.begin() + 20 + json_len, nullptr, false);
+    if (doc.is_discarded()) throw InputError(path, 0, "bad glb JSON");
+    const size_t bin_at = 20 + json_len;
+    bin_len = bin_at + 8 <= data.size() ? U32(bin_at) : 0;
+    bin = data.data() + bin_at + 8;
+    if (bin_at + 8 + bin_len > data.size()) throw InputError(path, 0, "truncated glb BIN chunk");
+  }
+  uint32_t U32(size_t at) const {
     if (at + 4 > data.size()) throw InputError(path, 0, "truncated glb");
     uint32_t v;
     std::memcpy(&v, data.data() + at, 4);
     return v;
-  };
-  if (u32(0) != 0x46546C67 || u32(4) != 2) throw InputError(path, 0, "not a glTF 2.0 binary (.glb)");
-  const uint32_t json_len = u32(12);
-  if (u32(16) != 0x4E4F534A || 20 + static_cast<size_t>(json_len) > data.size()) throw InputError(path, 0, "bad glb JSON chunk");
-  const json doc = json::parse(data.begin() + 20, data.begin() + 20 + json_len, nullptr, false);
-  if (doc.is_discarded()) throw InputError(path, 0, "bad glb JSON");
-  const size_t bin_at = 20 + json_len;
-  const uint32_t bin_len = bin_at + 8 <= data.size() ? u32(bin_at) : 0;
-  const uint8_t* bin = data.data() + bin_at + 8;
-  if (bin_at + 8 + bin_len > data.size()) throw InputError(path, 0, "truncated glb BIN chunk");
-  // Float accessor values (no sparse, no normalization), count x width.
-  auto floats = [&](int accessor, int width) {
+  }
+  // Accessor values as doubles (float, unsigned byte/short/int components; no sparse).
+  std::vector<double> Read(int accessor, int width) const {
     const json& a = doc.at("accessors").at(accessor);
-    if (a.at("componentType") != kFloat) throw InputError(path, 0, fmt::format("accessor {}: expected floats", accessor));
+    const int type = a.at("componentType");
+    const int size = type == kFloat || type == kUInt ? 4 : type == kUShort ? 2 : type == 5121 ? 1 : 0;
+    if (size == 0) throw InputError(path, 0, fmt::format("accessor {}: unsupported component type {}", accessor, type));
     const json& v = doc.at("bufferViews").at(a.at("bufferView").get<int>());
     const size_t count = a.at("count");
     const size_t offset = v.value("byteOffset", 0) + a.value("byteOffset", 0);
-    const size_t stride = v.value("byteStride", 4 * width);
-    if (offset + (count ? (count - 1) * stride + 4 * width : 0) > bin_len) throw InputError(path, 0, fmt::format("accessor {} out of the buffer", accessor));
+    const size_t stride = v.value("byteStride", size * width);
+    if (offset + (count ? (count - 1) * stride + size * width : 0) > bin_len) throw InputError(path, 0, fmt::format("accessor {} out of the buffer", accessor));
     std::vector<double> out(count * width);
     for (size_t i = 0; i < count; ++i) {
       for (int k = 0; k < width; ++k) {
-        float f;
-        std::memcpy(&f, bin + offset + i * stride + 4 * k, 4);
-        out[i * width + k] = f;
+        const uint8_t* p = bin + offset + i * stride + size * k;
+        double x = 0;
+        if (type == kFloat) {
+          float f;
+          std::memcpy(&f, p, 4);
+          x = f;
+        } else if (type == kUInt) {
+          uint32_t u;
+          std::memcpy(&u, p, 4);
+          x = u;
+        } else if (type == kUShort) {
+          uint16_t u;
+          std::memcpy(&u, p, 2);
+          x = u;
+        } else {
+          x = *p;
+        }
+        out[i * width + k] = x;
       }
     }
     return out;
-  };
+  }
+};
+
+}  // namespace
+
+Clip ReadGlb(const std::string& path) {
+  const Glb glb(path);
+  const json& doc = glb.doc;
+  auto floats = [&](int accessor, int width) { return glb.Read(accessor, width); };
   try {
     const json& nodes = doc.at("nodes");
     const json& skin = doc.at("skins").at(0);
@@ -353,6 +389,79 @@ Clip ReadGlb(const std::string& path) {
     }
     clip.layout = DefaultLayout(clip.skeleton);
     return clip;
+  } catch (const json::exception& e) {
+    throw InputError(path, 0, std::string("malformed glTF: ") + e.what());
+  }
+}
+
+std::optional<SkinModel> ReadGlbSkin(const std::string& path, const Skeleton& skeleton) {
+  const Glb glb(path);
+  const json& doc = glb.doc;
+  try {
+    if (!doc.contains("skins") || !doc.contains("meshes")) return std::nullopt;
+    const json& nodes = doc.at("nodes");
+    int mesh = -1;
+    for (const json& n : nodes) {
+      if (n.contains("mesh") && n.value("skin", -1) == 0) mesh = n.at("mesh");
+    }
+    if (mesh < 0) return std::nullopt;
+    const json& prim = doc.at("meshes").at(mesh).at("primitives").at(0);
+    const json& attr = prim.at("attributes");
+    for (const char* key : {"POSITION", "NORMAL", "JOINTS_0", "WEIGHTS_0"}) {
+      if (!attr.contains(key)) throw InputError(path, 0, std::string("the skinned mesh has no ") + key);
+    }
+    const std::vector<double> pos = glb.Read(attr.at("POSITION"), 3), nrm = glb.Read(attr.at("NORMAL"), 3);
+    const std::vector<double> jts = glb.Read(attr.at("JOINTS_0"), 4), wts = glb.Read(attr.at("WEIGHTS_0"), 4);
+    const size_t nv = pos.size() / 3;
+    if (nrm.size() != 3 * nv || jts.size() != 4 * nv || wts.size() != 4 * nv) throw InputError(path, 0, "the mesh's attributes differ in count");
+    // Skin joint index -> our segment, by node name.
+    const json& skin = doc.at("skins").at(0);
+    const std::vector<int> joints = skin.at("joints").get<std::vector<int>>();
+    std::vector<int> segment(joints.size(), -1);
+    for (size_t j = 0; j < joints.size(); ++j) {
+      const SegmentIndex s = skeleton.FindSegment(nodes.at(joints[j]).value("name", ""));
+      if (!s.is_valid()) throw InputError(path, 0, fmt::format("skin joint {} names no segment of the skeleton", j));
+      segment[j] = s.value();
+    }
+    // The bind posture: world-aligned frames at the inverse bind matrices' translations.
+    Posture bind = Posture::Rest(skeleton.num_joints());
+    if (skin.contains("inverseBindMatrices")) {
+      const std::vector<double> ibm = glb.Read(skin.at("inverseBindMatrices"), 16);
+      for (size_t j = 0; j < joints.size(); ++j) {
+        Eigen::Matrix4d m;
+        for (int c = 0; c < 4; ++c) {
+          for (int r = 0; r < 4; ++r) m(r, c) = ibm[16 * j + 4 * c + r];
+        }
+        if ((m.topLeftCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm() > 1e-4) {
+          throw InputError(path, 0, "inverse bind matrices with rotation are not supported (expected world-aligned rest frames)");
+        }
+        if (segment[j] == 0) bind.root_position = -m.topRightCorner<3, 1>();
+      }
+    }
+    SkinMesh m;
+    std::vector<VertexWeights> weights(nv);
+    for (size_t v = 0; v < nv; ++v) {
+      m.positions.emplace_back(pos[3 * v], pos[3 * v + 1], pos[3 * v + 2]);
+      m.normals.push_back(Eigen::Vector3f(nrm[3 * v], nrm[3 * v + 1], nrm[3 * v + 2]).normalized());
+      float sum = 0;
+      for (int k = 0; k < 4; ++k) {
+        const size_t j = static_cast<size_t>(jts[4 * v + k]);
+        if (j >= joints.size()) throw InputError(path, 0, fmt::format("vertex {}: joint {} out of range", v, j));
+        weights[v].segment[k] = static_cast<uint16_t>(segment[j]);
+        weights[v].weight[k] = static_cast<float>(wts[4 * v + k]);
+        sum += weights[v].weight[k];
+      }
+      if (!(sum > 0)) throw InputError(path, 0, fmt::format("vertex {} has no weight", v));
+      for (float& w : weights[v].weight) w /= sum;
+      float rest = 0;
+      for (int k = 1; k < 4; ++k) rest += weights[v].weight[k];
+      weights[v].weight[0] = 1.0f - rest;
+    }
+    if (prim.contains("indices")) {
+      const std::vector<double> idx = glb.Read(prim.at("indices"), 1);
+      for (size_t i = 0; i + 2 < idx.size(); i += 3) m.triangles.push_back({static_cast<uint32_t>(idx[i]), static_cast<uint32_t>(idx[i + 1]), static_cast<uint32_t>(idx[i + 2])});
+    }
+    return SkinModel(skeleton, std::move(m), std::move(weights), bind);
   } catch (const json::exception& e) {
     throw InputError(path, 0, std::string("malformed glTF: ") + e.what());
   }

@@ -3,6 +3,7 @@
 // imported clip is in metres, Y up.
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "model/clip.h"
@@ -18,5 +19,12 @@ void WriteGlb(const std::string& path, const SkinModel& skin, const Motion& moti
 // joints, ZXY), node rest translations the offsets, the animation's samples the frames (at the
 // rotation samplers' own times, which must be evenly spaced). Throws InputError.
 Clip ReadGlb(const std::string& path);
+
+// The skinned mesh of a .glb (its first skin's first mesh primitive: POSITION, NORMAL, JOINTS_0,
+// WEIGHTS_0, indices) as a SkinModel of `skeleton` (the skeleton ReadGlb made of the same file:
+// joints are matched by name). The bind posture comes from the inverse bind matrices, whose
+// rotations must be the identity (world-aligned rest frames, as WriteGlb writes them). nullopt
+// when the file has no skinned mesh; throws InputError when it is malformed.
+std::optional<SkinModel> ReadGlbSkin(const std::string& path, const Skeleton& skeleton);
 
 }  // namespace charsim::model

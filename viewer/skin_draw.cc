@@ -4,14 +4,20 @@
 
 #include <Eigen/Geometry>
 
+#include "model/gltf.h"
 #include "viewer/scene.h"
 
 namespace charsim::viewer {
 
 namespace {
 
+// The file's own skinned mesh for a .glb reference that has one, else a generated body.
 model::SkinModel MakeSkin(const Playback& playback) {
   const model::Skeleton& sk = playback.compiled().skeleton();
+  const std::string& src = playback.reference().source;
+  if (src.size() > 4 && src.substr(src.size() - 4) == ".glb") {
+    if (auto skin = model::ReadGlbSkin(src, sk)) return std::move(*skin);
+  }
   const model::Posture bind = model::Posture::Rest(sk.num_joints());
   return model::GenerateSkin(sk, bind, model::BoneCapsules(sk, bind), 48);
 }

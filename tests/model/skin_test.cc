@@ -135,6 +135,37 @@ TEST(Gltf, RoundTripThroughOurImporterReproducesJointPositions) {
   }
 }
 
+TEST(Gltf, TheSkinnedMeshReadsBackAndSkinsLikeTheOriginal) {
+  const Clip clip = ReadMotionFile("configs/motions/walk.yaml");  // metres, Y up: glTF's own frame
+  const SkinModel skin = WalkSkin(clip, 24);
+  charsim::testing::TempDir dir;
+  WriteGlb(dir.file("a.glb"), skin, clip.motion, clip.units);
+  const Clip back = ReadGlb(dir.file("a.glb"));
+  const std::optional<SkinModel> read = ReadGlbSkin(dir.file("a.glb"), back.skeleton);
+  ASSERT_TRUE(read.has_value());
+  ASSERT_EQ(read->bind_mesh().positions.size(), skin.bind_mesh().positions.size());
+  EXPECT_EQ(read->bind_mesh().positions, skin.bind_mesh().positions);
+  EXPECT_EQ(read->bind_mesh().triangles, skin.bind_mesh().triangles);
+  for (size_t v = 0; v < skin.weights().size(); ++v) {
+    for (int k = 0; k < 4; ++k) {
+      if (skin.weights()[v].weight[k] == 0) continue;
+      ASSERT_EQ(back.skeleton.segment(SegmentIndex(read->weights()[v].segment[k])).name,
+                clip.skeleton.segment(SegmentIndex(skin.weights()[v].segment[k])).name);
+      ASSERT_NEAR(read->weights()[v].weight[k], skin.weights()[v].weight[k], 1e-6f);
+    }
+  }
+  // Skinned at a frame, the two meshes agree.
+  SkeletonPose a, b;
+  SkinMesh ma, mb;
+  ForwardKinematics(clip.skeleton, clip.motion.frames[40], &a);
+  ForwardKinematics(back.skeleton, back.motion.frames[40], &b);
+  skin.Skin(a, &ma);
+  read->Skin(b, &mb);
+  double worst = 0;
+  for (size_t v = 0; v < ma.positions.size(); ++v) worst = std::max(worst, static_cast<double>((ma.positions[v] - mb.positions[v]).norm()));
+  EXPECT_LT(worst, 1e-4);
+}
+
 TEST(Gltf, MalformedFilesAreClearErrors) {
   charsim::testing::TempDir dir;
   charsim::testing::WriteText(dir.file("text.glb"), "not a glb at all");
