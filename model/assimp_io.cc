@@ -26,6 +26,7 @@ bool HaveAssimp() { return false; }
 Clip ReadAssimpFile(const std::string& path) {
   throw InputError(path, 0, "this charsim was built without Assimp (Debian package libassimp-dev): FBX and Collada cannot be read");
 }
+std::optional<SkinModel> ReadAssimpSkin(const std::string& path, const Skeleton&) { return ReadAssimpFile(path), std::nullopt; }
 
 #else
 
@@ -255,6 +256,108 @@ Clip ReadAssimpFile(const std::string& path) {
   clip.layout = DefaultLayout(clip.skeleton);
   if (moves) clip.warnings.push_back(path + ": some joints translate; they are written with position channels");
   return clip;
+}
+
+std::optional<SkinModel> ReadAssimpSkin(const std::string& path, const Skeleton& skeleton) {
+  Assimp::Importer importer;
+  importer.SetPropertyBool(AI_CONFIG_IMPORT_FBX_PRESERVE_PIVOTS, false);
+  const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_GenSmoothNormals | aiProcess_JoinIdenticalVertices);
+  if (!scene || !scene->mRootNode) throw InputError(path, 0, std::string("cannot read: ") + importer.GetErrorString());
+  // The node that carries the first skinned mesh, and its rest global transform.
+  int mesh_id = -1;
+  for (unsigned i = 0; i < scene->mNumMeshes && mesh_id < 0; ++i) {
+    if (scene->mMeshes[i]->mNumBones > 0) mesh_id = static_cast<int>(i);
+  }
+  if (mesh_id < 0) return std::nullopt;
+  Matrix4d mesh_global = Matrix4d::Identity();
+  std::function<bool(const aiNode*, const Matrix4d&)> find = [&](const aiNode* n, const Matrix4d& parent_global) {
+    const Matrix4d g = parent_global * ToEigen(n->mTransformation);
+    for (unsigned i = 0; i < n->mNumMeshes; ++i) {
+      if (static_cast<int>(n->mMeshes[i]) == mesh_id) {
+        mesh_global = g;
+        return true;
+      }
+    }
+    for (unsigned i = 0; i < n->mNumChildren; ++i) {
+      if (find(n->mChildren[i], g)) return true;
+    }
+    return false;
+  };
+  find(scene->mRootNode, Matrix4d::Identity());
+  const aiMesh* mesh = scene->mMeshes[mesh_id];
+  SkinMesh m;
+  const Eigen::Matrix3d normal_matrix = mesh_global.topLeftCorner<3, 3>().inverse().transpose();
+  for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
+    const Eigen::Vector4d p(mesh->mVertices[v].x, mesh->mVertices[v].y, mesh->mVertices[v].z, 1.0);
+    m.positions.push_back((mesh_global * p).head<3>().cast<float>());
+    Vector3d n = mesh->HasNormals() ? Vector3d(mesh->mNormals[v].x, mesh->mNormals[v].y, mesh->mNormals[v].z) : Vector3d::UnitZ();
+    m.normals.push_back((normal_matrix * n).normalized().cast<float>());
+  }
+  for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+    const aiFace& face = mesh->mFaces[f];
+    if (face.mNumIndices == 3) m.triangles.push_back({face.mIndices[0], face.mIndices[1], face.mIndices[2]});
+  }
+  // Per vertex, every (segment, weight); then the four largest, renormalised.
+  std::vector<std::vector<std::pair<float, uint16_t>>> influence(mesh->mNumVertices);
+  for (unsigned b = 0; b < mesh->mNumBones; ++b) {
+    const aiBone* bone = mesh->mBones[b];
+    const SegmentIndex s = skeleton.FindSegment(bone->mName.C_Str());
+    if (!s.is_valid()) throw InputError(path, 0, std::string("mesh bone '") + bone->mName.C_Str() + "' names no segment of the skeleton");
+    for (unsigned k = 0; k < bone->mNumWeights; ++k) {
+      const aiVertexWeight& w = bone->mWeights[k];
+      if (w.mVertexId < influence.size() && w.mWeight > 0) influence[w.mVertexId].push_back({w.mWeight, static_cast<uint16_t>(s.value())});
+    }
+  }
+  std::vector<VertexWeights> weights(mesh->mNumVertices);
+  for (size_t v = 0; v < influence.size(); ++v) {
+    auto& inf = influence[v];
+    if (inf.empty()) inf.push_back({1.0f, 0});  // unweighted vertices follow the root
+    std::stable_sort(inf.begin(), inf.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    if (inf.size() > 4) inf.resize(4);
+    float sum = 0;
+    for (const auto& [w, s] : inf) sum += w;
+    VertexWeights& out = weights[v];
+    for (size_t k = 0; k < 4; ++k) {
+      out.segment[k] = k < inf.size() ? inf[k].second : 0;
+      out.weight[k] = k < inf.size() ? inf[k].first / sum : 0.0f;
+    }
+    float rest = 0;
+    for (int k = 1; k < 4; ++k) rest += out.weight[k];
+    out.weight[0] = 1.0f - rest;
+  }
+  // Inverse binds in our terms: vertices are in world coordinates at the mesh's bind (mesh_global
+  // applied); bone b of segment s maps them to world at time t by G_b(t) offset_b mesh_global^-1,
+  // and G_b(t) = T_s(t) K_b with K_b = T_s(rest)^-1 G_b(rest) constant (ReadAssimpFile makes T_s
+  // the world-aligned frame of G_b). So inverse_bind_s = K_b offset_b mesh_global^-1; a mesh bound
+  // in the rest pose gives T_s(rest)^-1.
+  Posture rest = Posture::Rest(skeleton.num_joints());
+  rest.root_position = skeleton.root_offset();
+  SkeletonPose rest_pose;
+  ForwardKinematics(skeleton, rest, &rest_pose);
+  std::vector<Eigen::Affine3d> inverse_bind(skeleton.num_segments());
+  for (int s = 0; s < skeleton.num_segments(); ++s) {
+    Eigen::Affine3d t = Eigen::Affine3d::Identity();
+    t.linear() = rest_pose.segment_orientations[s].toRotationMatrix();
+    t.translation() = rest_pose.segment_positions[s];
+    inverse_bind[s] = t.inverse();
+  }
+  std::map<std::string, Matrix4d> rest_global;
+  std::function<void(const aiNode*, const Matrix4d&)> globals = [&](const aiNode* n, const Matrix4d& parent_global) {
+    const Matrix4d g = parent_global * ToEigen(n->mTransformation);
+    rest_global[n->mName.C_Str()] = g;
+    for (unsigned i = 0; i < n->mNumChildren; ++i) globals(n->mChildren[i], g);
+  };
+  globals(scene->mRootNode, Matrix4d::Identity());
+  const Matrix4d mesh_inv = mesh_global.inverse();
+  for (unsigned b = 0; b < mesh->mNumBones; ++b) {
+    const aiBone* bone = mesh->mBones[b];
+    const SegmentIndex s = skeleton.FindSegment(bone->mName.C_Str());
+    const auto it = rest_global.find(bone->mName.C_Str());
+    if (!s.is_valid() || it == rest_global.end()) continue;
+    const Matrix4d k = inverse_bind[s.value()].matrix() * it->second;
+    inverse_bind[s.value()] = Eigen::Affine3d(k * ToEigen(bone->mOffsetMatrix) * mesh_inv);
+  }
+  return SkinModel(skeleton, std::move(m), std::move(weights), std::move(inverse_bind));
 }
 
 #endif

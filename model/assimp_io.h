@@ -4,7 +4,10 @@
 
 #include <string>
 
+#include <optional>
+
 #include "model/clip.h"
+#include "model/skin.h"
 
 namespace charsim::model {
 
@@ -17,5 +20,11 @@ bool HaveAssimp();
 // animation at its densest channel's key count. Units and up axis are detected as for BVH.
 // Throws InputError (no animation, unreadable file, Assimp absent).
 Clip ReadAssimpFile(const std::string& path);
+
+// The first mesh with bones of the file as a SkinModel of `skeleton` (the one ReadAssimpFile made
+// of the same file; bones matched by name): vertices in the scene's world frame at the rest pose,
+// weights from the bones (at most four per vertex kept, renormalised), the rest pose as the bind
+// pose. nullopt when the file has no skinned mesh.
+std::optional<SkinModel> ReadAssimpSkin(const std::string& path, const Skeleton& skeleton);
 
 }  // namespace charsim::model

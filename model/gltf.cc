@@ -91,8 +91,10 @@ void WriteGlb(const std::string& path, const SkinModel& skin, const Motion& moti
     nodes.push_back(n);
   }
 
-  // The mesh in glTF frame, metres.
-  const SkinMesh& mesh = skin.bind_mesh();
+  // The mesh in glTF frame, metres, posed in the bind posture (the bind mesh itself unless the
+  // skin was bound elsewhere, e.g. an FBX's own bind pose).
+  SkinMesh mesh;
+  skin.Skin(bind_pose, &mesh);
   const size_t nv = mesh.positions.size();
   std::vector<float> pos(3 * nv), nrm(3 * nv), wts(4 * nv);
   std::vector<uint16_t> jts(4 * nv);

@@ -38,8 +38,7 @@ double SmoothMin(double a, double b, double k) {
 
 }  // namespace
 
-SkinModel::SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<VertexWeights> weights, const Posture& bind)
-    : skeleton_(&skeleton), mesh_(std::move(mesh)), weights_(std::move(weights)), bind_(bind) {
+void SkinModel::Check() const {
   if (weights_.size() != mesh_.positions.size() || mesh_.normals.size() != mesh_.positions.size()) {
     throw InputError("skin", 0, fmt::format("expected one normal and one weight set per vertex: {} vertices, {} normals, {} weights",
                                             mesh_.positions.size(), mesh_.normals.size(), weights_.size()));
@@ -52,16 +51,36 @@ SkinModel::SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<Vertex
   for (size_t v = 0; v < weights_.size(); ++v) {
     double sum = 0;
     for (int k = 0; k < 4; ++k) {
-      if (weights_[v].weight[k] < 0 || weights_[v].segment[k] >= skeleton.num_segments()) {
+      if (weights_[v].weight[k] < 0 || weights_[v].segment[k] >= skeleton_->num_segments()) {
         throw InputError("skin", 0, fmt::format("vertex {}: bad segment or negative weight", v));
       }
       sum += weights_[v].weight[k];
     }
     if (std::abs(sum - 1.0) > 1e-4) throw InputError("skin", 0, fmt::format("vertex {}: weights sum to {}, expected 1", v, sum));
   }
+}
+
+SkinModel::SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<VertexWeights> weights, const Posture& bind)
+    : skeleton_(&skeleton), mesh_(std::move(mesh)), weights_(std::move(weights)), bind_(bind) {
+  Check();
   ForwardKinematics(skeleton, bind_, &bind_pose_);
   inverse_bind_.resize(skeleton.num_segments());
-  for (int s = 0; s < skeleton.num_segments(); ++s) inverse_bind_[s] = SegmentTransform(bind_pose_, s).inverse();
+  for (int s = 0; s < skeleton.num_segments(); ++s) inverse_bind_[s] = Eigen::Affine3d(SegmentTransform(bind_pose_, s).inverse().matrix());
+  skinning_.resize(skeleton.num_segments());
+}
+
+SkinModel::SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<VertexWeights> weights, std::vector<Eigen::Affine3d> inverse_bind)
+    : skeleton_(&skeleton),
+      mesh_(std::move(mesh)),
+      weights_(std::move(weights)),
+      bind_(Posture::Rest(skeleton.num_joints())),
+      inverse_bind_(std::move(inverse_bind)),
+      explicit_bind_(true) {
+  Check();
+  if (static_cast<int>(inverse_bind_.size()) != skeleton.num_segments()) {
+    throw InputError("skin", 0, fmt::format("expected {} inverse bind transforms, got {}", skeleton.num_segments(), inverse_bind_.size()));
+  }
+  ForwardKinematics(skeleton, bind_, &bind_pose_);
   skinning_.resize(skeleton.num_segments());
 }
 
@@ -71,7 +90,7 @@ void SkinModel::Skin(const SkeletonPose& pose, SkinMesh* out) const {
   // (so the bind posture reproduces the bind mesh bit for bit).
   unchanged_.resize(ns);
   for (int s = 0; s < ns; ++s) {
-    unchanged_[s] = pose.segment_positions[s] == bind_pose_.segment_positions[s] &&
+    unchanged_[s] = !explicit_bind_ && pose.segment_positions[s] == bind_pose_.segment_positions[s] &&
                     pose.segment_orientations[s].coeffs() == bind_pose_.segment_orientations[s].coeffs();
     skinning_[s] = (SegmentTransform(pose, s) * inverse_bind_[s]).matrix().topRows<3>();
   }

@@ -31,24 +31,30 @@ class SkinModel {
   // `mesh` is in the bind posture `bind` of `skeleton`. Throws InputError when sizes disagree,
   // a segment index is out of range or a vertex's weights do not sum to 1.
   SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<VertexWeights> weights, const Posture& bind);
+  // With each segment's inverse bind transform given (mesh space to the segment's frame; affine,
+  // e.g. from a file whose bind pose is not the skeleton's rest pose). bind_posture() is then the
+  // rest posture, for reference only.
+  SkinModel(const Skeleton& skeleton, SkinMesh mesh, std::vector<VertexWeights> weights, std::vector<Eigen::Affine3d> inverse_bind);
 
   const Skeleton& skeleton() const { return *skeleton_; }
   const SkinMesh& bind_mesh() const { return mesh_; }
   const std::vector<VertexWeights>& weights() const { return weights_; }
   const Posture& bind_posture() const { return bind_; }
   // Inverse of each segment's world transform in the bind posture.
-  const std::vector<Eigen::Isometry3d>& inverse_bind() const { return inverse_bind_; }
+  const std::vector<Eigen::Affine3d>& inverse_bind() const { return inverse_bind_; }
 
   // Linear blend skinning of `pose` (ForwardKinematics of a posture) into `out`. Allocates only
   // when `out`'s sizes change, so reusing `out` makes the call allocation-free.
   void Skin(const SkeletonPose& pose, SkinMesh* out) const;
 
  private:
+  void Check() const;
   const Skeleton* skeleton_;
   SkinMesh mesh_;
   std::vector<VertexWeights> weights_;
   Posture bind_;
-  std::vector<Eigen::Isometry3d> inverse_bind_;
+  std::vector<Eigen::Affine3d> inverse_bind_;
+  bool explicit_bind_ = false;  // inverse_bind_ given, not from bind_
   SkeletonPose bind_pose_;
   mutable std::vector<Eigen::Matrix<double, 3, 4>> skinning_;  // per segment, per call
   mutable std::vector<char> unchanged_;                        // per segment, per call

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 
+#include "model/assimp_io.h"
 #include "model/gltf.h"
 #include "viewer/scene.h"
 
@@ -15,8 +16,11 @@ namespace {
 model::SkinModel MakeSkin(const Playback& playback) {
   const model::Skeleton& sk = playback.compiled().skeleton();
   const std::string& src = playback.reference().source;
-  if (src.size() > 4 && src.substr(src.size() - 4) == ".glb") {
+  auto ends = [&](const std::string& e) { return src.size() > e.size() && src.compare(src.size() - e.size(), e.size(), e) == 0; };
+  if (ends(".glb")) {
     if (auto skin = model::ReadGlbSkin(src, sk)) return std::move(*skin);
+  } else if (ends(".fbx") || ends(".dae") || ends(".gltf")) {
+    if (auto skin = model::ReadAssimpSkin(src, sk)) return std::move(*skin);
   }
   const model::Posture bind = model::Posture::Rest(sk.num_joints());
   return model::GenerateSkin(sk, bind, model::BoneCapsules(sk, bind), 48);

@@ -214,6 +214,38 @@ TEST(Assimp, FbxFromBlenderImportsWithTheBvhsJointPositions) {
   EXPECT_LT(worst, 1e-5);  // metres
 }
 
+TEST(Assimp, AnFbxsOwnSkinnedMeshSkinsLikeTheGlbItCameFrom) {
+  if (!HaveAssimp()) GTEST_SKIP() << "built without Assimp (libassimp-dev): skipping the FBX skin";
+  const std::string dir = charsim::testing::SourceDir() + "/tests/data/interop/";
+  // walk_short.bvh -> charsim export (24 cells) -> Blender glTF import -> Blender FBX export.
+  const Clip bvh = ReadMotionFile(dir + "walk_short.bvh");
+  const Posture bind = Posture::Rest(bvh.skeleton.num_joints());
+  const SkinModel ours = GenerateSkin(bvh.skeleton, bind, BoneCapsules(bvh.skeleton, bind), 24);
+  const Clip fbx = ReadMotionFile(dir + "walk_short_skinned.fbx");
+  const std::optional<SkinModel> theirs = ReadAssimpSkin(dir + "walk_short_skinned.fbx", fbx.skeleton);
+  ASSERT_TRUE(theirs.has_value());
+  EXPECT_GT(theirs->bind_mesh().triangles.size(), ours.bind_mesh().triangles.size() / 2);
+  // Skinned at each frame, the two bodies occupy the same place: every vertex of theirs lies on
+  // our surface (within a centimetre), in metres.
+  SkeletonPose a, b;
+  SkinMesh ma, mb;
+  const double s = fbx.units.metres_per_unit;
+  for (int f : {0, 5, 10}) {
+    ForwardKinematics(bvh.skeleton, bvh.motion.frames[f], &a);
+    ForwardKinematics(fbx.skeleton, fbx.motion.frames[f], &b);
+    ours.Skin(a, &ma);
+    theirs->Skin(b, &mb);
+    double worst = 0;
+    for (size_t v = 0; v < mb.positions.size(); v += 7) {
+      const Eigen::Vector3d p = s * mb.positions[v].cast<double>();
+      double best = INFINITY;
+      for (const auto& q : ma.positions) best = std::min(best, (p - q.cast<double>()).norm());
+      worst = std::max(worst, best);
+    }
+    EXPECT_LT(worst, 0.01) << "frame " << f;
+  }
+}
+
 TEST(Assimp, FilesWithoutAnimationOrUnreadableAreClearErrors) {
   charsim::testing::TempDir dir;
   charsim::testing::WriteText(dir.file("bad.fbx"), "; not an FBX file\n");
