@@ -21,8 +21,8 @@ target_include_directories(charsim_model PUBLIC
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/charsim>)
 target_link_libraries(charsim_model PUBLIC Eigen3::Eigen yaml-cpp PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
-# FBX, Collada and other formats through Assimp (Debian's libassimp-dev), when present.
-find_package(assimp QUIET)
+# FBX, Collada and other formats through Assimp (Debian's libassimp-dev), when present (found by
+# the top-level CMakeLists.txt, so that tests see the target too).
 if(assimp_FOUND AND CHARSIM_WITH_ASSIMP)
   target_link_libraries(charsim_model PRIVATE assimp::assimp)
   target_compile_definitions(charsim_model PRIVATE CHARSIM_HAVE_ASSIMP=1)

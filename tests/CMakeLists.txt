@@ -18,6 +18,10 @@ endfunction()
 charsim_test(model_tests unit
   model/rotation_test.cc model/bvh_test.cc model/kinematics_test.cc model/motion_test.cc
   model/keyframe_test.cc model/config_test.cc model/shared_data_test.cc model/skin_test.cc)
+if(CHARSIM_MODEL_ASSIMP)
+  target_link_libraries(model_tests PRIVATE assimp::assimp)
+  target_compile_definitions(model_tests PRIVATE CHARSIM_TEST_ASSIMP=1)
+endif()
 if(CHARSIM_BUILD_SIM)
   set(CHARSIM_TEST_LIBS charsim::control)
   charsim_test(sim_tests integration sim/compile_test.cc)

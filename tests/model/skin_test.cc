@@ -7,6 +7,12 @@
 #include <map>
 #include <random>
 
+#ifdef CHARSIM_TEST_ASSIMP
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
+#include <assimp/scene.h>
+#endif
+
 #include "model/error.h"
 #include "model/assimp_io.h"
 #include "model/gltf.h"
@@ -245,6 +251,36 @@ TEST(Assimp, AnFbxsOwnSkinnedMeshSkinsLikeTheGlbItCameFrom) {
     EXPECT_LT(worst, 0.01) << "frame " << f;
   }
 }
+
+#ifdef CHARSIM_TEST_ASSIMP
+// Collada: the FBX written out as .dae by Assimp's own exporter reads back with the same joints
+// (Blender 3.4's Collada export dropped unkeyed bones, so it is not used). Assimp's exporter
+// writes key times in FBX ticks as seconds, so only positions per frame are compared.
+TEST(Assimp, ColladaImportsWithTheSameJointPositions) {
+  const std::string dir = charsim::testing::SourceDir() + "/tests/data/interop/";
+  charsim::testing::TempDir tmp;
+  Assimp::Importer importer;
+  const aiScene* scene = importer.ReadFile(dir + "walk_short.fbx", 0);
+  ASSERT_NE(scene, nullptr);
+  Assimp::Exporter exporter;
+  ASSERT_EQ(exporter.Export(scene, "collada", tmp.file("walk.dae")), AI_SUCCESS) << exporter.GetErrorString();
+  const Clip bvh = ReadMotionFile(dir + "walk_short.bvh");
+  const Clip dae = ReadMotionFile(tmp.file("walk.dae"));
+  ASSERT_EQ(dae.motion.num_frames(), bvh.motion.num_frames());
+  SkeletonPose a, b;
+  double worst = 0;
+  for (int f = 0; f < bvh.motion.num_frames(); ++f) {
+    ForwardKinematics(bvh.skeleton, bvh.motion.frames[f], &a);
+    ForwardKinematics(dae.skeleton, dae.motion.frames[f], &b);
+    for (int s = 0; s < bvh.skeleton.num_segments(); ++s) {
+      const SegmentIndex t = dae.skeleton.FindSegment(bvh.skeleton.segment(SegmentIndex(s)).name);
+      ASSERT_TRUE(t.is_valid());
+      worst = std::max(worst, (a.segment_positions[s] - dae.units.metres_per_unit * b.segment_positions[t.value()]).norm());
+    }
+  }
+  EXPECT_LT(worst, 1e-5);
+}
+#endif
 
 TEST(Assimp, FilesWithoutAnimationOrUnreadableAreClearErrors) {
   charsim::testing::TempDir dir;
