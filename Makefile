@@ -24,10 +24,13 @@ test-all: build
 	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 
 # The whole suite under AddressSanitizer and UndefinedBehaviorSanitizer, in build-sanitize/.
+# -O1 -g1 compiles faster than RelWithDebInfo and still gives ASan's stacks file and line. The
+# Interop tests only run Blender and node on files charsim wrote (`make test` runs them).
 test-sanitize: deps
-	@cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCHARSIM_SANITIZE=ON -DCHARSIM_BUILD_BENCH=OFF >/dev/null
+	@cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=None "-DCMAKE_CXX_FLAGS=-O1 -g1" -DCHARSIM_SANITIZE=ON -DCHARSIM_BUILD_BENCH=OFF >/dev/null
 	@cmake --build build-sanitize -j $(JOBS)
-	@cd build-sanitize && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS)
+	@cd build-sanitize && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -E '^Interop[.]'
+
 
 # libFuzzer targets for the BVH, keyframe and config readers (clang), each run FUZZ_SECONDS.
 FUZZ_SECONDS ?= 60
