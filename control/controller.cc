@@ -144,7 +144,7 @@ void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
 }
 
 Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc)
-    : compiled_(compiled), m_(compiled.model()), config_(tc) {
+    : m_(compiled.model()), config_(tc) {
   const mjModel* m = m_;
   const int nv = m->nv, nu = m->nu;
   const double mass_scale = tc.character.mass / 45.0;

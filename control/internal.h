@@ -97,7 +97,6 @@ class Controller {
   const std::vector<int>& actuator_dof() const { return act_dof_; }
 
  private:
-  const sim::CompiledModel& compiled_;
   const mjModel* m_;
   TrackConfig config_;
   Eigen::VectorXd kp_, kd_, strength_;
