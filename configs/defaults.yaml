@@ -56,6 +56,7 @@ control:
     kd_rotation: 200         # N·m·s/rad at 70 kg
     max_force: 1500          # N, cap of the virtual force
     max_torque: 300          # N·m, cap of the virtual torque
+    trunk: true              # the torque holds the trunk's (chest's) world orientation, not the pelvis's
   balance:                   # foot placement: in single support the swing hip turns so that the swing
     enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
                              #   auto: on for the sampling tracker, off for pd and spd

@@ -32,6 +32,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   step_.a.resize(m_->nv);
   step_.geom_low.resize(m_->ngeom);
   step_.body_pos.resize(3 * m_->nbody);
+  step_.body_quat.resize(4 * m_->nbody);
   for (auto& g : grid_q_) g.resize(m_->nq);
   for (auto& g : grid_v_) g.resize(m_->nv);
 }
@@ -83,6 +84,7 @@ const RefStep& ReferenceStream::Next(long k) {
     mj_comPos(m_, rd);
     for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = sim::GeomLowestPoint(m_, rd, g);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
+    std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
     step_.com = Vector3d(rd->subtree_com);
     std::copy(step_.v.begin(), step_.v.end(), rd->qvel);
     mj_comVel(m_, rd);
@@ -208,6 +210,13 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   }
   jacp_.resize(3 * nv);
   jacr_.resize(3 * nv);
+  // The trunk: the chest (where the arms branch), else the highest spine segment, else the root.
+  for (const sim::Role role : {sim::Role::kChest, sim::Role::kSpine}) {
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body >= 0 && seg.role == role) trunk_body_ = seg.body;  // the last in depth-first order
+    }
+    if (trunk_body_ >= 0) break;
+  }
   // Legs: each thigh with its hip DoFs and the foot below it.
   for (const sim::SegmentInfo& seg : compiled.segments()) {
     if (seg.body < 0 || seg.role != sim::Role::kThigh) continue;
@@ -303,7 +312,20 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   Vector3d force = Vector3d(0, 0, sc.weight_fraction * total_mass * -m->opt.gravity[2]) +
                    mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
   force = ClampNorm(force, sc.max_force);
-  Vector3d torque = q.toRotationMatrix() * (mass_scale * (-sc.kp_rotation * e + sc.kd_rotation * (w_ref - w)));
+  Vector3d torque;
+  if (sc.trunk && trunk_body_ >= 0) {
+    // Hold the trunk's world orientation (the upper body's lean), damping its angular velocity
+    // towards the reference root's.
+    const int b = trunk_body_;
+    const Quaterniond qt(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
+    const Quaterniond qtr(ref.body_quat[4 * b], ref.body_quat[4 * b + 1], ref.body_quat[4 * b + 2], ref.body_quat[4 * b + 3]);
+    const Vector3d et = -model::QuaternionToRotationVector(qt.conjugate() * qtr);  // trunk frame
+    const Vector3d wt(d->cvel + 6 * b);                                             // world
+    const Vector3d wt_ref = qr.toRotationMatrix() * w_ref;                          // world
+    torque = mass_scale * (qt.toRotationMatrix() * (-sc.kp_rotation * et) + sc.kd_rotation * (wt_ref - wt));
+  } else {
+    torque = q.toRotationMatrix() * (mass_scale * (-sc.kp_rotation * e + sc.kd_rotation * (w_ref - w)));
+  }
   torque = ClampNorm(torque, sc.max_torque);
   // Each support carries an equal share; the ground's wrench on it, moved to the root, is the
   // share of the virtual wrench: force f, torque t - (p_i - p_root) x f.

@@ -28,6 +28,7 @@ struct RefStep {
   // Refreshed every kGeometryEvery control steps (the last refresh otherwise):
   std::vector<double> geom_low;   // lowest world z of each geom (ngeom)
   std::vector<double> body_pos;   // world position of each body (3 nbody)
+  std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
   Eigen::Vector3d com_vel = Eigen::Vector3d::Zero();  // its velocity
 };
@@ -117,6 +118,7 @@ class Controller {
   std::vector<std::vector<int>> chain_;   // per body: its DoFs up to the root, free joint excluded
   std::vector<mjtNum> jacp_, jacr_;
   std::vector<int> support_bodies_;
+  int trunk_body_ = -1;  // the body whose world orientation the support torque holds
   // Foot placement (see BalanceConfig).
   void AddBalance(mjData* d, const RefStep& ref);
   struct Leg {

@@ -126,6 +126,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     *dst = ReadDouble(sp[key], f, std::string("control.support.") + key);
     if (*dst < 0) throw InputError(f, LineOf(sp[key]), fmt::format("expected a non-negative control.support.{}", key));
   }
+  c.support.trunk = ReadBool(sp["trunk"], f, "control.support.trunk");
   const YAML::Node bn = ctl["balance"];
   c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");
   const std::pair<const char*, double*> balance_values[] = {{"cd", &c.balance.cd}, {"cv", &c.balance.cv}, {"max_shift", &c.balance.max_shift},

@@ -40,6 +40,7 @@ struct SupportConfig {
   double kp_position = 10000, kd_position = 1000;   // N/m, N·s/m at 70 kg
   double kp_rotation = 2000, kd_rotation = 200;     // N·m/rad, N·m·s/rad at 70 kg
   double max_force = 1500, max_torque = 300;        // N, N·m
+  bool trunk = true;  // hold the trunk's (chest's) world orientation instead of the pelvis's
 };
 
 // Foot placement (`control.balance`): in single support, the swing hip's target turns so that the
