@@ -136,11 +136,7 @@ void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
   mj_kinematics(m, d);
   // A first frame whose lowest point is a little above the ground (mocap feet hover a few
   // centimetres in stance) would start with a free fall: the body starts touching the ground.
-  double lowest = INFINITY;
-  for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
-    lowest = std::min(lowest, sim::GeomLowestPoint(m, d, g));
-  }
+  const double lowest = sim::LowestContactPoint(m, d);
   if (m->nq >= 7 && m->jnt_type[0] == mjJNT_FREE && lowest > 0 && lowest < kStartDropMax) d->qpos[2] -= lowest;
   mj_forward(m, d);
 }
@@ -194,6 +190,7 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   jrow_.assign(nv, 0.0);
   row_nz_.reserve(nv);
   ground_geom_ = mj_name2id(m, mjOBJ_GEOM, "ground");
+  for (int b = 1; b < m->nbody; ++b) body_mass_ += m->body_mass[b];
   support_body_.assign(m->nbody, 0);
   for (const sim::SegmentInfo& seg : compiled.segments()) {
     if (seg.body >= 0 && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) support_body_[seg.body] = 1;
@@ -307,9 +304,7 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
   const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // root frame
   const Vector3d w(d->qvel + 3), w_ref(ref.v.data() + 3);                     // root frame
-  double total_mass = 0;
-  for (int b = 1; b < m->nbody; ++b) total_mass += m->body_mass[b];
-  Vector3d force = Vector3d(0, 0, sc.weight_fraction * total_mass * -m->opt.gravity[2]) +
+  Vector3d force = Vector3d(0, 0, sc.weight_fraction * body_mass_ * -m->opt.gravity[2]) +
                    mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
   force = ClampNorm(force, sc.max_force);
   Vector3d torque;

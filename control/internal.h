@@ -111,6 +111,7 @@ class Controller {
   std::vector<double> jrow_;
   std::vector<int> row_nz_;
   int ground_geom_;
+  double body_mass_ = 0;  // kg, the simulated bodies
   Eigen::Vector3d force_w_ = Eigen::Vector3d::Zero();
   // Stance support (see SupportConfig).
   void AddSupport(const mjData* d, const RefStep& ref);

@@ -15,9 +15,6 @@
 #include "model/yaml_util.h"
 
 namespace charsim::sim {
-
-// The ground is at this fraction of the frames' lowest points (see Compile).
-constexpr double kGroundPercentile = 0.0;
 namespace {
 
 constexpr double kPi = std::numbers::pi;
@@ -216,6 +213,15 @@ double GeomLowestPoint(const mjModel* m, const mjData* d, int g) {
     case mjGEOM_BOX: return z - std::abs(xm[6]) * sz[0] - std::abs(xm[7]) * sz[1] - std::abs(xm[8]) * sz[2];
     default: return z;
   }
+}
+
+double LowestContactPoint(const mjModel* m, const mjData* d) {
+  double lowest = INFINITY;
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+    lowest = std::min(lowest, GeomLowestPoint(m, d, g));
+  }
+  return lowest;
 }
 
 PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f) {
@@ -870,25 +876,20 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
   }
 
-  // Ground shift: the ground is put at a percentile (kGroundPercentile; 0: the lowest) of the
-  // per-frame lowest point of the contact geoms (at most 500 evenly spread frames, the first
-  // included). The first frame alone would put a clip that starts in the air (mid-jump, a
-  // cartwheel) on the ground and push its later frames below it. A higher percentile (0.1 was
-  // tried) starts fewer clips in the air but presses stance frames below it into the floor: the
-  // Bandai dance then "fell" at 44.7 s with assistance; a hovering first frame is instead lowered
-  // onto the ground when the simulation starts (control/ InitialState).
+  // Ground shift: the lowest point any contact geom reaches over the clip (at most 500 evenly
+  // spread frames, the first included) touches z = 0. The first frame alone would put a clip that
+  // starts in the air (mid-jump, a cartwheel) on the ground and push its later frames below it. A
+  // 10th percentile of the frames' lowest points was tried: it starts fewer clips in the air but
+  // presses stance frames into the floor (the assisted Bandai dance then "fell" at 44.7 s); a
+  // hovering first frame is instead lowered onto the ground when the simulation starts
+  // (control/ InitialState).
   c.ground_shift_ = 0.0;
   MjDataPtr data(mj_makeData(m));
-  std::vector<double> frame_lowest;
+  double lowest = INFINITY;
   auto lowest_of = [&](const model::Posture& posture) {
     c.PostureToQpos(posture, nullptr, data->qpos);
     mj_kinematics(m, data.get());
-    double lowest = INFINITY;
-    for (int g = 0; g < m->ngeom; ++g) {
-      if (m->geom_type[g] == mjGEOM_PLANE || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
-      lowest = std::min(lowest, GeomLowestPoint(m, data.get(), g));
-    }
-    if (std::isfinite(lowest)) frame_lowest.push_back(lowest);
+    lowest = std::min(lowest, LowestContactPoint(m, data.get()));
   };
   lowest_of(ref);
   if (has_frames) {
@@ -896,11 +897,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const int stride = std::max(1, n / 500);
     for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
   }
-  if (!frame_lowest.empty()) {
-    std::sort(frame_lowest.begin(), frame_lowest.end());
-    const size_t at = static_cast<size_t>(std::floor(kGroundPercentile * (frame_lowest.size() - 1)));
-    c.ground_shift_ = -frame_lowest[at];
-  }
+  if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   return c;
 }
 

@@ -133,6 +133,9 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
 // kinematics in `d`.
 double GeomLowestPoint(const mjModel* m, const mjData* d, int g);
+// Lowest world z (m) any colliding geom of the body reaches (world-body geoms, the ground, not
+// counted) after kinematics in `d`; +infinity when there is none.
+double LowestContactPoint(const mjModel* m, const mjData* d);
 
 // A table of segments, roles, masses, DoF, limits and strength (`charsim compile --summary`).
 std::string Summary(const CompiledModel& compiled);

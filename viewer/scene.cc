@@ -35,6 +35,7 @@ Scene::Scene(const sim::CompiledModel& compiled, int offscreen_width, int offscr
       break;
     }
   }
+  for (int b = 1; b < model_->nbody; ++b) body_mass_ += model_->body_mass[b];
   body_actuators_.resize(model_->nbody);
   for (int a = 0; a < model_->nu; ++a) {
     if (model_->actuator_trntype[a] != mjTRN_JOINT) continue;
@@ -124,11 +125,7 @@ FrameInfo Scene::Update(Playback& playback, double t, const ViewOptions& view) {
     }
   }
   if (view.contacts) {
-    const double weight = 9.81 * std::max(1.0, [&] {
-      double m = 0;
-      for (int b = 1; b < model_->nbody; ++b) m += model_->body_mass[b];
-      return m;
-    }());
+    const double weight = 9.81 * std::max(1.0, body_mass_);
     for (const SimFrame::Contact& c : contacts_) {
       if (scene_.ngeom >= scene_.maxgeom - 1) break;
       const mjtNum size[3] = {0.025, 0.025, 0.025};

@@ -58,6 +58,7 @@ class Scene {
   mjvCamera camera_;
   mjvOption option_;
   int root_body_ = 1;
+  double body_mass_ = 0;  // kg, for the contact force arrows' scale
   bool tracking_ = false;  // a follow/front/top camera: lookat follows the simulated root
   std::vector<std::vector<int>> body_actuators_;
   std::vector<SimFrame::Contact> contacts_;
