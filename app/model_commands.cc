@@ -1,9 +1,7 @@
 // charsim info | convert | positions | config show
 #include <fmt/format.h>
 
-#include <cctype>
 #include <cmath>
-#include <cstring>
 #include <optional>
 #include <fstream>
 #include <iostream>
@@ -16,7 +14,6 @@
 #include "model/error.h"
 #include "model/file_util.h"
 #include "model/keyframe_io.h"
-#include "model/assimp_io.h"
 #include "model/gltf.h"
 #include "model/kinematics.h"
 #include "model/skin.h"
@@ -93,15 +90,7 @@ int RunExport(const ExportOptions& o) {
   if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
   if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
   // A .glb with its own skinned mesh keeps it; anything else gets a generated body.
-  std::optional<model::SkinModel> file_skin;
-  const std::string lower = [&] {
-    std::string l = o.input;
-    for (char& ch : l) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
-    return l;
-  }();
-  auto ends = [&](const char* e) { return lower.size() > std::strlen(e) && lower.compare(lower.size() - std::strlen(e), std::strlen(e), e) == 0; };
-  if (ends(".glb")) file_skin = model::ReadGlbSkin(o.input, clip.skeleton);
-  else if (ends(".fbx") || ends(".dae") || ends(".gltf")) file_skin = model::ReadAssimpSkin(o.input, clip.skeleton);
+  std::optional<model::SkinModel> file_skin = model::ReadSkinFile(o.input, clip.skeleton);
   const model::Posture bind = model::Posture::Rest(clip.skeleton.num_joints());
   const model::SkinModel skin =
       file_skin ? std::move(*file_skin) : model::GenerateSkin(clip.skeleton, bind, model::BoneCapsules(clip.skeleton, bind, o.radius), o.cells);

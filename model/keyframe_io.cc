@@ -238,4 +238,13 @@ Clip ReadMotionFile(const std::string& path, const BvhReadOptions& bvh_options) 
   throw InputError(path, 0, "expected a .bvh, .glb, .gltf, .fbx, .dae, .yaml or .yml motion file");
 }
 
+std::optional<SkinModel> ReadSkinFile(const std::string& path, const Skeleton& skeleton) {
+  const std::string lower = Lower(path);
+  if (EndsWith(lower, ".glb")) return ReadGlbSkin(path, skeleton);
+  for (const char* ext : {".fbx", ".dae", ".gltf"}) {
+    if (EndsWith(lower, ext)) return ReadAssimpSkin(path, skeleton);
+  }
+  return std::nullopt;
+}
+
 }  // namespace charsim::model

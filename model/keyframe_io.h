@@ -28,10 +28,12 @@
 // A joint a key does not name holds its previous key's rotation (the first key: rest).
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include "model/bvh.h"
 #include "model/clip.h"
+#include "model/skin.h"
 
 namespace charsim::model {
 
@@ -45,8 +47,14 @@ Clip ReadKeyframes(const std::string& path);
 // As ReadKeyframes, from YAML text; `path` names it in errors and resolves the skeleton path.
 Clip ParseKeyframes(const std::string& text, const std::string& path);
 
-// Reads a BVH (.bvh) or keyframe YAML (.yaml, .yml) file, by extension. Embedded files
+// Reads a BVH (.bvh), keyframe YAML (.yaml, .yml), glTF binary (.glb) or, through Assimp, an FBX,
+// Collada or glTF (.fbx, .dae, .gltf) file, by extension. Embedded files
 // ("configs/motions/walk.yaml") are found when no file of that name exists on disk.
 Clip ReadMotionFile(const std::string& path, const BvhReadOptions& bvh_options = {});
+
+// The skinned mesh a motion file carries (.glb: ReadGlbSkin; .fbx, .dae, .gltf: ReadAssimpSkin)
+// as a SkinModel of `skeleton` (the skeleton ReadMotionFile made of the same file); nullopt for
+// other formats and files without one.
+std::optional<SkinModel> ReadSkinFile(const std::string& path, const Skeleton& skeleton);
 
 }  // namespace charsim::model

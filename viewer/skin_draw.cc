@@ -4,24 +4,17 @@
 
 #include <Eigen/Geometry>
 
-#include "model/assimp_io.h"
-#include "model/gltf.h"
+#include "model/keyframe_io.h"
 #include "viewer/scene.h"
 
 namespace charsim::viewer {
 
 namespace {
 
-// The file's own skinned mesh for a .glb reference that has one, else a generated body.
+// The file's own skinned mesh when the reference carries one (.glb, .fbx, ...), else a generated body.
 model::SkinModel MakeSkin(const Playback& playback) {
   const model::Skeleton& sk = playback.compiled().skeleton();
-  const std::string& src = playback.reference().source;
-  auto ends = [&](const std::string& e) { return src.size() > e.size() && src.compare(src.size() - e.size(), e.size(), e) == 0; };
-  if (ends(".glb")) {
-    if (auto skin = model::ReadGlbSkin(src, sk)) return std::move(*skin);
-  } else if (ends(".fbx") || ends(".dae") || ends(".gltf")) {
-    if (auto skin = model::ReadAssimpSkin(src, sk)) return std::move(*skin);
-  }
+  if (auto skin = model::ReadSkinFile(playback.reference().source, sk)) return std::move(*skin);
   const model::Posture bind = model::Posture::Rest(sk.num_joints());
   return model::GenerateSkin(sk, bind, model::BoneCapsules(sk, bind), 48);
 }
