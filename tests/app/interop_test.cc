@@ -71,6 +71,15 @@ double WorstDistance(const Positions& ref, const Positions& got, size_t* compare
   return worst;
 }
 
+// charsim export of the keyframed walk into DIR/walk.glb, and our own joint positions of it in
+// DIR/ref.csv.
+void ExportWalkWithReference(const charsim::testing::TempDir& dir) {
+  std::string out;
+  const std::string cli = charsim::testing::CharsimBinary();
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " export configs/motions/walk.yaml -o " + dir.file("walk.glb"), &out), 0) << out;
+  ASSERT_EQ(charsim::testing::RunCommand(cli + " positions configs/motions/walk.yaml -o " + dir.file("ref.csv"), &out), 0) << out;
+}
+
 // charsim export's .glb read by Blender's glTF importer and by three.js's GLTFLoader: every bone
 // where our own kinematics puts the joint, every frame (the keyframed walk is in metres, Y up, as
 // glTF is).
@@ -78,10 +87,8 @@ TEST(Interop, BlenderReadsOurGlbLikeOurKinematics) {
   if (charsim::testing::RunCommand("command -v blender") != 0) GTEST_SKIP() << "blender is not installed: skipping the Blender glTF check";
   if (charsim::testing::RunCommand("/usr/bin/python3 -c 'import numpy'") != 0) GTEST_SKIP() << "python3-numpy is absent: Blender's glTF importer needs it";
   charsim::testing::TempDir dir;
+  ASSERT_NO_FATAL_FAILURE(ExportWalkWithReference(dir));
   std::string out;
-  const std::string cli = charsim::testing::CharsimBinary();
-  ASSERT_EQ(charsim::testing::RunCommand(cli + " export configs/motions/walk.yaml -o " + dir.file("walk.glb"), &out), 0) << out;
-  ASSERT_EQ(charsim::testing::RunCommand(cli + " positions configs/motions/walk.yaml -o " + dir.file("ref.csv"), &out), 0) << out;
   const std::string tool = charsim::testing::SourceDir() + "/scripts/interop/blender_gltf_positions.py";
   ASSERT_EQ(charsim::testing::RunCommand("blender -b --factory-startup --python " + tool + " -- " + dir.file("walk.glb") + " " + dir.file("bl.csv") + " 30", &out), 0) << out;
   ASSERT_NE(out.find("charsim-interop: 21 bones, frames 0..150, 1 meshes"), std::string::npos) << out;
@@ -97,10 +104,8 @@ TEST(Interop, ThreejsReadsOurGlbLikeOurKinematics) {
     GTEST_SKIP() << "node or three.js is absent: run scripts/interop/setup-threejs.sh to check the glb with three.js's GLTFLoader";
   }
   charsim::testing::TempDir dir;
+  ASSERT_NO_FATAL_FAILURE(ExportWalkWithReference(dir));
   std::string out;
-  const std::string cli = charsim::testing::CharsimBinary();
-  ASSERT_EQ(charsim::testing::RunCommand(cli + " export configs/motions/walk.yaml -o " + dir.file("walk.glb"), &out), 0) << out;
-  ASSERT_EQ(charsim::testing::RunCommand(cli + " positions configs/motions/walk.yaml -o " + dir.file("ref.csv"), &out), 0) << out;
   ASSERT_EQ(charsim::testing::RunCommand("cd " + three + " && node threejs_gltf_positions.mjs " + dir.file("walk.glb") + " " + dir.file("t.csv"), &out), 0) << out;
   ASSERT_NE(out.find("charsim-interop: 21 bones, 151 samples"), std::string::npos) << out;
   size_t n = 0;

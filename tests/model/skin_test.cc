@@ -195,6 +195,27 @@ TEST(Gltf, MalformedFilesAreClearErrors) {
 namespace charsim::model {
 namespace {
 
+// The largest distance (m) between every segment of `ref` and the segment of the same name in
+// `got` (scaled by its units), over all frames; `compared` counts the pairs.
+double WorstJointDistanceByName(const Clip& ref, const Clip& got, int* compared = nullptr) {
+  SkeletonPose a, b;
+  double worst = 0;
+  int n = 0;
+  for (int f = 0; f < ref.motion.num_frames(); ++f) {
+    ForwardKinematics(ref.skeleton, ref.motion.frames[f], &a);
+    ForwardKinematics(got.skeleton, got.motion.frames[f], &b);
+    for (int s = 0; s < ref.skeleton.num_segments(); ++s) {
+      const SegmentIndex t = got.skeleton.FindSegment(ref.skeleton.segment(SegmentIndex(s)).name);
+      EXPECT_TRUE(t.is_valid()) << ref.skeleton.segment(SegmentIndex(s)).name;
+      if (!t.is_valid()) return INFINITY;
+      worst = std::max(worst, (a.segment_positions[s] - got.units.metres_per_unit * b.segment_positions[t.value()]).norm());
+      ++n;
+    }
+  }
+  if (compared) *compared = n;
+  return worst;
+}
+
 TEST(Assimp, FbxFromBlenderImportsWithTheBvhsJointPositions) {
   if (!HaveAssimp()) GTEST_SKIP() << "built without Assimp (libassimp-dev): skipping the FBX import";
   const std::string dir = charsim::testing::SourceDir() + "/tests/data/interop/";
@@ -203,19 +224,8 @@ TEST(Assimp, FbxFromBlenderImportsWithTheBvhsJointPositions) {
   ASSERT_EQ(fbx.motion.num_frames(), bvh.motion.num_frames());
   EXPECT_NEAR(fbx.motion.frame_time, bvh.motion.frame_time, 1e-6);
   EXPECT_EQ(fbx.units.name, "cm");  // Blender's FBX is in centimetres; the BVH in metres
-  SkeletonPose a, b;
-  double worst = 0;
   int compared = 0;
-  for (int f = 0; f < bvh.motion.num_frames(); ++f) {
-    ForwardKinematics(bvh.skeleton, bvh.motion.frames[f], &a);
-    ForwardKinematics(fbx.skeleton, fbx.motion.frames[f], &b);
-    for (int s = 0; s < bvh.skeleton.num_segments(); ++s) {
-      const SegmentIndex t = fbx.skeleton.FindSegment(bvh.skeleton.segment(SegmentIndex(s)).name);
-      ASSERT_TRUE(t.is_valid()) << bvh.skeleton.segment(SegmentIndex(s)).name;
-      worst = std::max(worst, (a.segment_positions[s] - fbx.units.metres_per_unit * b.segment_positions[t.value()]).norm());
-      ++compared;
-    }
-  }
+  const double worst = WorstJointDistanceByName(bvh, fbx, &compared);
   EXPECT_EQ(compared, 11 * 21);
   EXPECT_LT(worst, 1e-5);  // metres
 }
@@ -267,17 +277,7 @@ TEST(Assimp, ColladaImportsWithTheSameJointPositions) {
   const Clip bvh = ReadMotionFile(dir + "walk_short.bvh");
   const Clip dae = ReadMotionFile(tmp.file("walk.dae"));
   ASSERT_EQ(dae.motion.num_frames(), bvh.motion.num_frames());
-  SkeletonPose a, b;
-  double worst = 0;
-  for (int f = 0; f < bvh.motion.num_frames(); ++f) {
-    ForwardKinematics(bvh.skeleton, bvh.motion.frames[f], &a);
-    ForwardKinematics(dae.skeleton, dae.motion.frames[f], &b);
-    for (int s = 0; s < bvh.skeleton.num_segments(); ++s) {
-      const SegmentIndex t = dae.skeleton.FindSegment(bvh.skeleton.segment(SegmentIndex(s)).name);
-      ASSERT_TRUE(t.is_valid());
-      worst = std::max(worst, (a.segment_positions[s] - dae.units.metres_per_unit * b.segment_positions[t.value()]).norm());
-    }
-  }
+  const double worst = WorstJointDistanceByName(bvh, dae);
   EXPECT_LT(worst, 1e-5);
 }
 #endif
