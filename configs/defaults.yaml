@@ -14,7 +14,8 @@ sim:
   ground: true               # add a ground plane at height 0
 
 control:
-  tracker: spd               # pd | spd (stable PD, Tan et al. 2011) | sampling (no external force)
+  tracker: spd               # pd | spd (stable PD, Tan et al. 2011) | id (inverse dynamics with ground
+                             # forces, no external force) | sampling (a search over a base's targets)
   rate: 600                  # Hz, controller rate; a whole divisor of the physics rate
   kp_scale: 1.0              # scales every kp
   kd_scale: 1.0              # scales every kd
@@ -59,12 +60,38 @@ control:
     trunk: true              # the torque holds the trunk's (chest's) world orientation, not the pelvis's
   balance:                   # foot placement: in single support the swing hip turns so that the swing
     enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
-                             #   auto: on for the sampling tracker, off for pd and spd
+                             #   auto: on for the sampling tracker and id, off for pd and spd; the id
+                             #   law places feet in world space with control.id.step_cd/step_cv instead
     cd: 1.0                  # m per m of COM offset from the stance foot, beyond the reference's
     cv: 0.3                  # m per m/s of COM velocity error (about sqrt(height / g): a capture point)
     max_shift: 0.25          # m, cap of the foot displacement
     max_angle: 0.5           # rad, cap per hip DoF
-  sampling:                  # control.tracker: sampling (SAMCON-style search over stable PD targets)
+  id:                        # control.tracker: id, and the sampling tracker's base `id`: desired
+                             #   accelerations a_ref - omega² e - 2 zeta omega ė, realised by joint
+                             #   torques and ground forces inside friction pyramids (one small QP per step)
+    omega: 20                # 1/s, joints
+    zeta: 1.0
+    root_omega: 10           # 1/s, the root's position and orientation
+    root_zeta: 1.0
+    w_root: 0.1              # tracking weight of the root's accelerations (joints: 1)
+    w_dynamics: 1000000      # the root's equation of motion (per kg²): in effect a constraint
+    w_contact: 10000         # held contacts do not accelerate: in effect a constraint
+    w_force: 0.0001          # least ground force (per kg²)
+    friction: 0.8            # fraction of the friction coefficient the pyramids use
+    contact_damping: 20      # 1/s, a held contact point's velocity decays at this rate
+    w_feet: 10               # world-space tasks towards the reference's bodies: feet (position, orientation),
+    w_trunk: 10              #   trunk (chest orientation), head and hands (position)
+    w_head: 1
+    w_hands: 1
+    task_omega: 10           # 1/s, their stiffness
+    step_cd: 0.3             # foot placement (with control.balance enabled, auto: on): a swing foot keeps
+    step_cv: 0.3             #   the reference's offset from the COM, moved by step_cd m per m of COM
+                             #   error and step_cv m per m/s of COM velocity error (capped by
+                             #   control.balance.max_shift)
+  sampling:                  # control.tracker: sampling (SAMCON-style search over the base's targets)
+    base: spd                # base controller: spd (with support and balance) | id
+    sigma_root_position: 0   # m, with base id: spread of corrections of the root's target position
+    sigma_root_rotation: 0   # rad, and orientation (the id law reaches them through ground forces)
     window: 0.1              # s, committed per search
     lookahead: 0.3           # s, also scored after the window
     samples: 24              # rollouts per iteration (the first is the previous window's choice)

@@ -19,13 +19,14 @@ Vector3d ClampNorm(const Vector3d& v, double max) {
 
 }  // namespace
 
-ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt)
+ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, double accel_window)
     : clip_(clip),
       compiled_(compiled),
       m_(compiled.model()),
       t0_(t0),
       control_dt_(control_dt),
       fd_h_(std::min(clip.motion.frame_time, 1.0 / 120.0)),
+      accel_window_(accel_window),
       ref_data_(mj_makeData(compiled.model())) {
   step_.q.resize(m_->nq);
   step_.v.resize(m_->nv);
@@ -35,6 +36,42 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   step_.body_quat.resize(4 * m_->nbody);
   for (auto& g : grid_q_) g.resize(m_->nq);
   for (auto& g : grid_v_) g.resize(m_->nv);
+  step_.geom_held.assign(m_->ngeom, 0);
+  if (accel_window_ > 0) {
+    step_.a_smooth.resize(m_->nv);
+    qc_.resize(m_->nq);
+    for (int i = 0; i < 2; ++i) {
+      qa_[i].resize(m_->nq);
+      va_[i].resize(m_->nv);
+    }
+  }
+  // The geoms' lowest heights at every geometry refresh of the clip, for the held flags.
+  const double every = kGeometryEvery * control_dt;
+  const long n = static_cast<long>(std::ceil(std::max(0.0, clip.duration() - t0) / every)) + 2;
+  low_grid_.resize(n);
+  mjData* rd = ref_data_.get();
+  model::Posture p;
+  std::vector<double> q(m_->nq);
+  for (long i = 0; i < n; ++i) {
+    clip.Sample(t0 + i * every, &p);
+    compiled.PostureToQpos(p, i == 0 ? nullptr : q.data(), q.data());
+    std::copy(q.begin(), q.end(), rd->qpos);
+    mj_kinematics(m_, rd);
+    low_grid_[i].resize(m_->ngeom);
+    for (int g = 0; g < m_->ngeom; ++g) low_grid_[i][g] = sim::GeomLowestPoint(m_, rd, g);
+  }
+}
+
+void ReferenceStream::HeldFlags(long refresh) {
+  const long n = static_cast<long>(low_grid_.size());
+  const long i = std::min(refresh, n - 1);
+  const long w = std::lround(kHeldWindow / (kGeometryEvery * control_dt_));
+  for (int g = 0; g < m_->ngeom; ++g) {
+    double low = low_grid_[i][g];
+    for (long j = std::max(0L, i - w); j <= std::min(n - 1, i + w); ++j) low = std::min(low, low_grid_[j][g]);
+    const double h = low_grid_[i][g];
+    step_.geom_held[g] = h <= kHeldMax && h <= low + kHeldTolerance;
+  }
 }
 
 // Velocities come from a grid of reference samples every fd_h seconds, v_k = (q_{k+1} - q_k) / fd_h
@@ -72,6 +109,23 @@ void ReferenceStream::Sample(double t, bool first) {
   clip_.Sample(t0_ + t, &posture_);
   compiled_.PostureToQpos(posture_, first ? nullptr : step_.q.data(), step_.q.data());
   ReferenceVelocity(t);
+  if (accel_window_ > 0) {
+    // The difference stays inside [t0, end] (a skipped T-pose frame lies before t0): near the
+    // ends it is taken around the nearest time that allows it.
+    const double h = accel_window_;
+    const double end = clip_.duration() - t0_;
+    const double tc = end > 2 * h ? std::clamp(t, h, end - h) : 0.5 * end;
+    const double hh = end > 2 * h ? h : std::max(0.25 * end, 1e-3);
+    clip_.Sample(t0_ + tc, &grid_posture_);
+    compiled_.PostureToQpos(grid_posture_, step_.q.data(), qc_.data());
+    for (int i = 0; i < 2; ++i) {
+      clip_.Sample(t0_ + tc + (i == 0 ? -hh : hh), &grid_posture_);
+      compiled_.PostureToQpos(grid_posture_, qc_.data(), qa_[i].data());
+    }
+    mj_differentiatePos(m_, va_[0].data(), hh, qa_[0].data(), qc_.data());
+    mj_differentiatePos(m_, va_[1].data(), hh, qc_.data(), qa_[1].data());
+    for (int i = 0; i < m_->nv; ++i) step_.a_smooth[i] = (va_[1][i] - va_[0][i]) / hh;
+  }
 }
 
 const RefStep& ReferenceStream::Next(long k) {
@@ -83,6 +137,7 @@ const RefStep& ReferenceStream::Next(long k) {
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
     for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = sim::GeomLowestPoint(m_, rd, g);
+    HeldFlags(k / kGeometryEvery);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
     std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
     step_.com = Vector3d(rd->subtree_com);
@@ -207,12 +262,62 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   }
   jacp_.resize(3 * nv);
   jacr_.resize(3 * nv);
+  law_id_ = LawIsId(tc);
+  if (law_id_) {
+    ContactIdWeights w;
+    w.root = tc.id.w_root;
+    w.dynamics = tc.id.w_dynamics;
+    w.contact = tc.id.w_contact;
+    w.force = tc.id.w_force;
+    w.friction = tc.id.friction;
+    w.contact_damping = tc.id.contact_damping;
+    id_ = std::make_unique<ContactId>(m, w);
+    a_des_.resize(nv);
+    id_ref_.reset(mj_makeData(m));
+    id_->task_kp = tc.id.task_omega * tc.id.task_omega;
+    id_->task_kd = 2 * tc.id.task_omega;
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body < 0) continue;
+      BodyTask t;
+      t.body = seg.body;
+      switch (seg.role) {
+        case sim::Role::kFoot: {
+          t.weight = tc.id.w_feet;
+          // The sole: the foot's largest box; its thinnest axis crosses it.
+          Sole sole;
+          double best = 0;
+          for (int g = 0; g < m->ngeom; ++g) {
+            if (m->geom_bodyid[g] != seg.body || m->geom_type[g] != mjGEOM_BOX) continue;
+            const double* sz = m->geom_size + 3 * g;
+            if (sz[0] * sz[1] * sz[2] <= best) continue;
+            best = sz[0] * sz[1] * sz[2];
+            sole.body = seg.body;
+            sole.geom = g;
+            sole.axis = static_cast<int>(std::min_element(sz, sz + 3) - sz);
+          }
+          if (sole.geom >= 0) soles_.push_back(sole);
+          break;
+        }
+        case sim::Role::kHead: t.weight = tc.id.w_head; t.rotation = false; break;
+        case sim::Role::kHand: t.weight = tc.id.w_hands; t.rotation = false; break;
+        default: continue;
+      }
+      if (t.weight > 0) id_->tasks.push_back(t);
+    }
+  }
   // The trunk: the chest (where the arms branch), else the highest spine segment, else the root.
   for (const sim::Role role : {sim::Role::kChest, sim::Role::kSpine}) {
     for (const sim::SegmentInfo& seg : compiled.segments()) {
       if (seg.body >= 0 && seg.role == role) trunk_body_ = seg.body;  // the last in depth-first order
     }
     if (trunk_body_ >= 0) break;
+  }
+  if (law_id_ && trunk_body_ >= 0 && tc.id.w_trunk > 0) {
+    BodyTask t;
+    t.body = trunk_body_;
+    t.position = false;
+    t.weight = tc.id.w_trunk;
+    id_->tasks.push_back(t);
   }
   // Legs: each thigh with its hip DoFs and the foot below it.
   for (const sim::SegmentInfo& seg : compiled.segments()) {
@@ -231,6 +336,55 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
       }
     }
     if (leg.foot_body >= 0 && !leg.hip_dofs.empty()) legs_.push_back(leg);
+  }
+}
+
+void Controller::FlattenHeldFeet(const RefStep& ref) {
+  mjData* rd = id_ref_.get();
+  for (const Sole& s : soles_) {
+    if (!ref.geom_held[s.geom]) continue;
+    // The sole's normal in the reference (world): column `axis` of the geom's orientation.
+    const double* R = rd->geom_xmat + 9 * s.geom;
+    Vector3d u(R[s.axis], R[3 + s.axis], R[6 + s.axis]);
+    if (u.z() < 0) u = -u;
+    const double tilt = std::acos(std::clamp(u.z(), -1.0, 1.0));
+    if (tilt < 1e-9 || tilt > kFlatTilt) continue;
+    // Turn the reference foot by the rotation that levels its sole (axis u x z).
+    const Quaterniond level = Quaterniond::FromTwoVectors(u, Vector3d::UnitZ());
+    double* q = rd->xquat + 4 * s.body;
+    const Quaterniond qb = (level * Quaterniond(q[0], q[1], q[2], q[3])).normalized();
+    q[0] = qb.w();
+    q[1] = qb.x();
+    q[2] = qb.y();
+    q[3] = qb.z();
+  }
+}
+
+void Controller::PlaceSwingFeet(mjData* d, const RefStep& ref) {
+  // A swing foot's horizontal target is the reference's offset from the centre of mass, applied to
+  // the simulated centre of mass, moved by the capture-point rule on the COM's error against the
+  // reference: a body that lags steps shorter and so speeds up, one that leads steps longer.
+  // (Targets at the reference's world positions would make a lagging body step ever farther ahead
+  // of itself and brake.)
+  const mjModel* m = m_;
+  mjData* rd = id_ref_.get();
+  mj_comPos(m, rd);
+  std::copy(ref.v.begin(), ref.v.end(), rd->qvel);
+  mj_comVel(m, rd);
+  mj_subtreeVel(m, rd);
+  mj_subtreeVel(m, d);
+  const Vector3d com(d->subtree_com), vcom(d->subtree_linvel), com_ref(rd->subtree_com), vcom_ref(rd->subtree_linvel);
+  const BalanceConfig& bc = config_.balance;
+  Vector3d shift = Vector3d::Zero();
+  if (bc.enabled) {
+    shift = config_.id.step_cd * (com - com_ref) + config_.id.step_cv * (vcom - vcom_ref);
+    shift.z() = 0;
+    if (shift.norm() > bc.max_shift) shift *= bc.max_shift / shift.norm();
+  }
+  for (const BodyTask& t : id_->tasks) {
+    if (!support_body_[t.body] || t.held) continue;
+    double* x = rd->xpos + 3 * t.body;
+    for (int k = 0; k < 2; ++k) x[k] = com[k] + (x[k] - com_ref[k]) + shift[k];
   }
 }
 
@@ -352,7 +506,9 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     if (dof_qpos_[dof] < 0) continue;
     if (!dof_ball_[dof]) perr_[dof] = d->qpos[dof_qpos_[dof]] - q_ref[dof_qpos_[dof]];
   }
-  if (config_.assist.enabled) {
+  // The root's error: assistance pushes on it; the id law tracks it through the ground forces
+  // (and a sampling correction may move its target).
+  if ((config_.assist.enabled || law_id_) && m->jnt_type[0] == mjJNT_FREE) {
     const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(q_ref[3], q_ref[4], q_ref[5], q_ref[6]);
     const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame, as qvel[3:6]
     for (int k = 0; k < 3; ++k) {
@@ -368,7 +524,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // local frame
     for (int k = 0; k < 3; ++k) perr_[dof + k] = e[k];
   }
-  if (config_.balance.enabled) AddBalance(d, ref);
+  if (config_.balance.enabled && !law_id_) AddBalance(d, ref);
   // A correction moves the target: the error shrinks by it.
   if (correction) {
     for (size_t i = 0; i < corrected_dofs.size(); ++i) perr_[corrected_dofs[i]] -= correction[i];
@@ -386,7 +542,40 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
       tau_ff_[dof] = strength_[dof] > 0 ? std::clamp(ff_data_->qfrc_inverse[dof], -cap, cap) : 0.0;
     }
   }
-  if (config_.tracker == TrackerKind::kPd) {
+  if (law_id_) {
+    // Desired accelerations: the reference's plus PD feedback, the root's from its own gains.
+    const bool free_root = m->jnt_type[0] == mjJNT_FREE;
+    const IdConfig& ic = config_.id;
+    for (int dof = 0; dof < nv; ++dof) {
+      const bool root = free_root && dof < 6;
+      const double w = root ? ic.root_omega : ic.omega, z = root ? ic.root_zeta : ic.zeta;
+      a_des_[dof] = ref.a_smooth[dof] - w * w * perr_[dof] - 2 * z * w * (d->qvel[dof] - v_ref[dof]);
+    }
+    for (BodyTask& t : id_->tasks) {
+      if (!support_body_[t.body]) continue;
+      t.held = false;
+      t.sole_height = 1e9;
+      for (int g = 0; g < m->ngeom; ++g) {
+        if (m->geom_bodyid[g] != t.body || !ref.geom_held[g] || !(m->geom_contype[g] || m->geom_conaffinity[g])) continue;
+        t.held = true;
+        t.sole_height = std::min(t.sole_height, sim::GeomLowestPoint(m, d, g));
+      }
+    }
+    std::copy(ref.q.begin(), ref.q.end(), id_ref_->qpos);
+    mj_kinematics(m, id_ref_.get());
+    FlattenHeldFeet(ref);
+    PlaceSwingFeet(d, ref);
+    id_->ref_xpos = id_ref_->xpos;
+    id_->ref_xquat = id_ref_->xquat;
+    id_->ref_v = ref.v.data();
+    id_->ref_a = ref.a_smooth.data();
+    id_->soles.clear();
+    for (const Sole& sole : soles_) {
+      if (ref.geom_held[sole.geom] && sim::GeomLowestPoint(m, d, sole.geom) < kSoleReach) id_->soles.push_back({sole.geom, sole.axis});
+    }
+    id_->Solve(d, a_des_, ref.geom_held, ground_geom_, body_mass_, &tau_);
+    for (int dof = 0; dof < nv; ++dof) tau_[dof] += tau_ff_[dof];
+  } else if (config_.tracker == TrackerKind::kPd) {
     for (int dof = 0; dof < nv; ++dof) tau_[dof] = -kp_[dof] * perr_[dof] - kd_[dof] * (d->qvel[dof] - v_ref[dof]) + tau_ff_[dof];
   } else {
     // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
@@ -460,7 +649,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
       tau_[dof] = -kp_[dof] * (perr_[dof] + dt * d->qvel[dof]) - kd_[dof] * (d->qvel[dof] + dt * qdd_[dof] - v_ref[dof]) + tau_ff_[dof];
     }
   }
-  if (config_.support.enabled) AddSupport(d, ref);
+  if (config_.support.enabled && !law_id_) AddSupport(d, ref);
   for (int a = 0; a < nu; ++a) {
     const int dof = act_dof_[a];
     const double s = strength_[dof];

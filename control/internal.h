@@ -8,8 +8,10 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <memory>
 #include <vector>
 
+#include "control/contact_id.h"
 #include "control/tracker.h"
 #include "model/clip.h"
 #include "sim/compile.h"
@@ -22,11 +24,26 @@ inline constexpr double kHoldHeight = 0.03;
 // every this many control steps (75 Hz at 600 Hz control).
 inline constexpr int kGeometryEvery = 8;
 
+inline constexpr double kHeldWindow = 0.25;    // s
+// A held foot whose reference sole is tilted less than this (rad) is asked to lie flat.
+inline constexpr double kFlatTilt = 0.35;
+// The id law's reference acceleration: a central second difference over +-this (s).
+inline constexpr double kAccelWindow = 1.0 / 30;
+inline constexpr double kHeldTolerance = 0.02;  // m
+inline constexpr double kHeldMax = 0.15;        // m
+
 // The reference at one control step.
 struct RefStep {
   std::vector<double> q, v, a;  // qpos target (nq), velocity (nv), acceleration (nv)
+  // The acceleration as a central second difference over +-accel_window (nv; only when the
+  // stream was made with one): mocap noise, amplified by 1/h², drowns a 1/120 s difference.
+  std::vector<double> a_smooth;
   // Refreshed every kGeometryEvery control steps (the last refresh otherwise):
   std::vector<double> geom_low;   // lowest world z of each geom (ngeom)
+  // Whether the reference keeps each geom on the ground (ngeom): within kHeldTolerance of its own
+  // lowest height over the surrounding +-kHeldWindow s, and at most kHeldMax high. Mocap feet
+  // often hover a few centimetres in stance; a fixed height threshold misses those.
+  std::vector<char> geom_held;
   std::vector<double> body_pos;   // world position of each body (3 nbody)
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
@@ -37,7 +54,7 @@ struct RefStep {
 // previous step, as the qpos targets must).
 class ReferenceStream {
  public:
-  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt);
+  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, double accel_window = 0);
   // The reference at control step k; k must be the previous call's k or k + 1 (0 first).
   const RefStep& Next(long k);
 
@@ -47,14 +64,22 @@ class ReferenceStream {
   const model::Clip& clip_;
   const sim::CompiledModel& compiled_;
   const mjModel* m_;
-  double t0_, control_dt_, fd_h_;
+  double t0_, control_dt_, fd_h_, accel_window_;
+  std::vector<double> qa_[2], va_[2], qc_;
   long last_k_ = -1;
   RefStep step_;
   model::Posture posture_, grid_posture_;
   std::vector<double> grid_q_[3], grid_v_[2];
   long grid_k_ = -1;
   sim::MjDataPtr ref_data_;
+  std::vector<std::vector<double>> low_grid_;  // per geometry refresh over the clip: geom_low
+  void HeldFlags(long refresh);
 };
+
+// Whether the controller law is inverse dynamics (control.tracker id, or sampling with base id).
+inline bool LawIsId(const TrackConfig& tc) {
+  return tc.tracker == TrackerKind::kInverseDynamics || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_id);
+}
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;
@@ -90,7 +115,7 @@ class Controller {
   // `correction` (may be null) moves the targets of the DoFs in `corrected_dofs()` by these
   // amounts (rad, in each DoF's tangent space). `stats` (may be null) accumulates saturation.
   void Apply(mjData* d, const RefStep& ref, const double* correction, ControlStats* stats);
-  // Position error of the last Apply (nv; tangent space; root rows zero unless assisted).
+  // Position error of the last Apply (nv; tangent space; root rows zero unless assisted or id).
   const Eigen::VectorXd& position_error() const { return perr_; }
   // The root force of the last Apply (world, N), zero when unassisted.
   const Eigen::Vector3d& root_force() const { return force_w_; }
@@ -112,6 +137,19 @@ class Controller {
   std::vector<int> row_nz_;
   int ground_geom_;
   double body_mass_ = 0;  // kg, the simulated bodies
+  // The inverse-dynamics law (control.tracker id, or the sampling tracker's base id).
+  bool law_id_ = false;
+  std::unique_ptr<ContactId> id_;
+  sim::MjDataPtr id_ref_;  // the reference pose's kinematics for the world-space tasks
+  // Per foot task: its sole (the foot's box geom) and the box axis across the sole; a held foot
+  // whose reference sole is within kFlatTilt of level is asked to lie flat (yaw kept).
+  struct Sole {
+    int body = -1, geom = -1, axis = 2;
+  };
+  std::vector<Sole> soles_;
+  void FlattenHeldFeet(const RefStep& ref);
+  void PlaceSwingFeet(mjData* d, const RefStep& ref);
+  Eigen::VectorXd a_des_;
   Eigen::Vector3d force_w_ = Eigen::Vector3d::Zero();
   // Stance support (see SupportConfig).
   void AddSupport(const mjData* d, const RefStep& ref);

@@ -140,6 +140,7 @@ struct Search {
     }
     // The error of the corrected DoFs against the reference itself, not the moved target.
     for (size_t j = 0; j < dofs.size(); ++j) {
+      if (m->dof_jntid[dofs[j]] == 0 && m->jnt_type[0] == mjJNT_FREE) continue;  // the root: scored below
       const double raw = perr[dofs[j]] + w.correction[j];
       pose += raw * raw - perr[dofs[j]] * perr[dofs[j]];
     }
@@ -202,7 +203,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
 
   // The reference, computed in the order Track computes it (so the values are the same bits):
   // step 0 twice (the initial state, then the first control step), then 1, 2, ...
-  ReferenceStream stream(clip, compiled, t0, control_dt);
+  ReferenceStream stream(clip, compiled, t0, control_dt, LawIsId(tc) ? kAccelWindow : 0.0);
   const RefStep initial = stream.Next(0);
   const long n_refs = s.n_control + s.lookahead_steps + 1;
   s.refs.reserve(n_refs);
@@ -215,6 +216,15 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     if (sg <= 0 || jd.count == 0) continue;
     for (int k = 0; k < jd.count; ++k) {
       s.dofs.push_back(jd.dof_adr + k);
+      s.sigma.push_back(sg);
+    }
+  }
+  // With the id law the root's target may move too (position, then orientation).
+  if (LawIsId(tc) && m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE) {
+    for (int k = 0; k < 6; ++k) {
+      const double sg = k < 3 ? sc.sigma_root_position : sc.sigma_root_rotation;
+      if (sg <= 0) continue;
+      s.dofs.push_back(k);
       s.sigma.push_back(sg);
     }
   }

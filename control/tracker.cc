@@ -79,8 +79,9 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
   if (tracker == "pd") c.tracker = TrackerKind::kPd;
   else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;
+  else if (tracker == "id") c.tracker = TrackerKind::kInverseDynamics;
   else if (tracker == "sampling") c.tracker = TrackerKind::kSampling;
-  else throw InputError(f, LineOf(ctl["tracker"]), "expected control.tracker pd, spd or sampling, got '" + tracker + "'");
+  else throw InputError(f, LineOf(ctl["tracker"]), "expected control.tracker pd, spd, id or sampling, got '" + tracker + "'");
   c.rate = ReadDouble(ctl["rate"], f, "control.rate");
   if (!(c.rate > 0) || c.rate > 1.0 / c.physics.timestep + 1e-6) {
     throw InputError(f, LineOf(ctl["rate"]), fmt::format("expected control.rate in (0, {:.6g}] Hz (the physics rate), got {}", 1.0 / c.physics.timestep, c.rate));
@@ -110,10 +111,21 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.assist.kd_position = ReadDouble(a["kd_position"], f, "control.assist.kd_position");
   c.assist.kp_rotation = ReadDouble(a["kp_rotation"], f, "control.assist.kp_rotation");
   c.assist.kd_rotation = ReadDouble(a["kd_rotation"], f, "control.assist.kd_rotation");
+  const YAML::Node sn = ctl["sampling"];
+  SamplingConfig& sc = c.sampling;
+  const std::string base = ReadString(sn["base"], f, "control.sampling.base");
+  if (base != "spd" && base != "id") throw InputError(f, LineOf(sn["base"]), "expected control.sampling.base spd or id, got '" + base + "'");
+  sc.base_id = base == "id";
+  sc.sigma_root_position = ReadDouble(sn["sigma_root_position"], f, "control.sampling.sigma_root_position");
+  sc.sigma_root_rotation = ReadDouble(sn["sigma_root_rotation"], f, "control.sampling.sigma_root_rotation");
+  if (sc.sigma_root_position < 0 || sc.sigma_root_rotation < 0) throw InputError(f, LineOf(sn), "expected non-negative control.sampling.sigma_root_position and sigma_root_rotation");
+  const bool law_id = c.tracker == TrackerKind::kInverseDynamics || (c.tracker == TrackerKind::kSampling && sc.base_id);
   const YAML::Node sp = ctl["support"];
-  // auto: on for the sampling tracker (part of its base controller), off for pd and spd.
+  // auto: support is part of the sampling tracker's stable PD base (the id law makes its own
+  // ground forces); foot placement is on for the sampling tracker and for id; off for pd, spd.
+  bool auto_on = c.tracker == TrackerKind::kSampling && !law_id;
   auto read_auto = [&](const YAML::Node& n, const char* key) {
-    if (n.IsScalar() && n.Scalar() == "auto") return c.tracker == TrackerKind::kSampling;
+    if (n.IsScalar() && n.Scalar() == "auto") return auto_on;
     if (n.IsScalar() && (n.Scalar() == "true" || n.Scalar() == "false")) return n.Scalar() == "true";
     throw InputError(f, LineOf(n), fmt::format("expected {} auto, true or false", key));
   };
@@ -128,6 +140,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   }
   c.support.trunk = ReadBool(sp["trunk"], f, "control.support.trunk");
   const YAML::Node bn = ctl["balance"];
+  auto_on = c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics;
   c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");
   const std::pair<const char*, double*> balance_values[] = {{"cd", &c.balance.cd}, {"cv", &c.balance.cv}, {"max_shift", &c.balance.max_shift},
                                                             {"max_angle", &c.balance.max_angle}};
@@ -135,8 +148,6 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     *dst = ReadDouble(bn[key], f, std::string("control.balance.") + key);
     if (*dst < 0) throw InputError(f, LineOf(bn[key]), fmt::format("expected a non-negative control.balance.{}", key));
   }
-  const YAML::Node sn = ctl["sampling"];
-  SamplingConfig& sc = c.sampling;
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };
@@ -171,8 +182,20 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     *dst = ReadDouble(wn[key], f, std::string("control.sampling.weights.") + key);
     if (*dst < 0) throw InputError(f, LineOf(wn[key]), fmt::format("expected a non-negative control.sampling.weights.{}", key));
   }
-  if (c.tracker == TrackerKind::kSampling && c.assist.enabled) {
-    throw InputError(f, LineOf(a["enabled"]), "control.tracker sampling uses no external force: expected control.assist.enabled false");
+  const YAML::Node idn = ctl["id"];
+  const std::pair<const char*, double*> id_values[] = {{"omega", &c.id.omega}, {"zeta", &c.id.zeta}, {"root_omega", &c.id.root_omega},
+                                                       {"root_zeta", &c.id.root_zeta}, {"w_root", &c.id.w_root}, {"w_dynamics", &c.id.w_dynamics},
+                                                       {"w_contact", &c.id.w_contact}, {"w_force", &c.id.w_force}, {"friction", &c.id.friction},
+                                                       {"contact_damping", &c.id.contact_damping}, {"w_feet", &c.id.w_feet},
+                                                       {"w_trunk", &c.id.w_trunk}, {"w_head", &c.id.w_head}, {"w_hands", &c.id.w_hands},
+                                                       {"task_omega", &c.id.task_omega}, {"step_cd", &c.id.step_cd}, {"step_cv", &c.id.step_cv}};
+  for (const auto& [key, dst] : id_values) {
+    *dst = ReadDouble(idn[key], f, std::string("control.id.") + key);
+    if (*dst < 0) throw InputError(f, LineOf(idn[key]), fmt::format("expected a non-negative control.id.{}", key));
+  }
+  if (!(c.id.w_root > 0) || !(c.id.w_force > 0)) throw InputError(f, LineOf(idn), "expected positive control.id.w_root and control.id.w_force");
+  if ((c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics) && c.assist.enabled) {
+    throw InputError(f, LineOf(a["enabled"]), "control.tracker " + tracker + " uses no external force: expected control.assist.enabled false");
   }
   c.fall_contact_height = ReadDouble(config["fall"]["contact_height"], f, "fall.contact_height");
   c.fall_root_drift = ReadDouble(config["fall"]["root_drift"], f, "fall.root_drift");
@@ -229,7 +252,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
 
-  internal::ReferenceStream reference(clip, compiled, t0, control_dt);
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::LawIsId(tc) ? internal::kAccelWindow : 0.0);
   internal::Controller controller(compiled, tc);
   // The sampling tracker searches corrections of the PD targets first; this run then replays them.
   std::optional<internal::SamplingOutcome> sampling;
@@ -434,7 +457,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();
-  r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : "sampling";
+  r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
     r["windows"] = sampling->windows;

@@ -15,8 +15,25 @@
 
 namespace charsim::control {
 
-// pd, spd (stable PD), sampling (a sampling search over corrections of stable PD's targets).
-enum class TrackerKind { kPd, kStablePd, kSampling };
+// pd, spd (stable PD), id (inverse dynamics with ground contact forces, no external force),
+// sampling (a sampling search over corrections of a base controller's targets).
+enum class TrackerKind { kPd, kStablePd, kInverseDynamics, kSampling };
+
+// The inverse-dynamics tracker (`control.id`): desired accelerations a = a_ref - omega^2 e -
+// 2 zeta omega de per DoF (the root's from its own omega), realised as closely as non-negative
+// ground forces inside friction pyramids allow (see control/contact_id.h).
+struct IdConfig {
+  double omega = 20, zeta = 1;            // 1/s, joints
+  double root_omega = 10, root_zeta = 1;  // 1/s, the free root
+  double w_root = 0.1, w_dynamics = 1e6, w_contact = 1e4, w_force = 1e-4;
+  double friction = 0.8, contact_damping = 20;
+  // World-space tasks: feet (position and orientation), trunk (orientation), head and hands
+  // (position), with stiffness task_omega.
+  double w_feet = 10, w_trunk = 10, w_head = 1, w_hands = 1, task_omega = 10;
+  // Foot placement with control.balance enabled: a swing foot's target keeps the reference's offset
+  // from the centre of mass, moved by step_cd * COM error + step_cv * COM velocity error.
+  double step_cd = 0.3, step_cv = 0.3;
+};
 
 // PD gains of a role at 45 kg: kp in N·m/rad, kd in N·m·s/rad.
 struct Gains {
@@ -59,6 +76,9 @@ struct SamplingConfig {
   int samples = 24, iterations = 2, elites = 6;
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
+  bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
+  // With base id: spreads of corrections of the root's target position (m) and orientation (rad).
+  double sigma_root_position = 0, sigma_root_rotation = 0;
   double w_pose = 1, w_root = 10, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
          w_effort = 0.01, w_correction = 1;
 };
@@ -80,6 +100,7 @@ struct TrackConfig {
   SupportConfig support;
   BalanceConfig balance;
   SamplingConfig sampling;
+  IdConfig id;
   double fall_contact_height = 0.10;  // m
   double fall_root_drift = 0.5;       // m
   double output_fps = 0;              // 0: the input's frame rate
