@@ -71,6 +71,28 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   EXPECT_LE(rep["max_torque_ratio"].get<double>(), 1.0);
 }
 
+TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
+  // The inverse-dynamics base (with root-target corrections): the same guarantees.
+  const model::Clip clip = ShortWalk(0.4);
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "control.sampling.base=id");
+  SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
+  TrackHooks one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const TrackResult a = Track(clip, config, one);
+  const TrackResult b = Track(clip, config, two);
+  EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
+  EXPECT_EQ(a.report["assist_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_TRUE(a.report["replay_exact"].get<bool>()) << a.report.dump(2);
+  // Root position corrections (3) join the joint ones.
+  const TrackResult spd = Track(clip, SmallSearch(), one);
+  EXPECT_EQ(a.report["corrected_dofs"].get<int>(), spd.report["corrected_dofs"].get<int>() + 3);
+  YAML::Node bad = SmallSearch();
+  SetConfigValue(bad, "control.sampling.base=pid");
+  EXPECT_THROW(Track(clip, bad), InputError);
+}
+
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
   // Stable PD alone falls at 0.76 s; the search, with the same strength and no external force,
   // must get past it.
