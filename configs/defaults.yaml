@@ -97,6 +97,8 @@ control:
     samples: 24              # rollouts per iteration (the first is the previous window's choice)
     iterations: 2            # cross-entropy iterations per window
     elites: 6                # best samples whose mean and spread seed the next iteration
+    screen: 1.0              # fraction of samples (by their cost over the window) rolled on through the
+                             #   look-ahead; the rest are dropped (at least `elites` go on)
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <functional>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -67,6 +68,7 @@ struct Worker {
   std::unique_ptr<Controller> controller;
   std::vector<double> correction;
   Vector3d prev_com = Vector3d::Zero(), prev_ref_com = Vector3d::Zero();
+  bool have_prev = false;  // prev_com holds the last scored step (a rollout continues from it)
 };
 
 struct Search {
@@ -88,14 +90,15 @@ struct Search {
   // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
   // committed part), ramping the correction from `prev` to `next` over the window that starts at
   // `window_start` and holding `next` after it. Returns the cost; sets *fell.
+  // A fall's penalty counts the scored steps left to `penalty_end` (the horizon; 0: k_end).
   double Rollout(Worker& w, long window_start, long k_begin, long k_end, long phys_end, const std::vector<double>& prev,
-                 const std::vector<double>& next, bool score, bool* fell, long* steps) const {
+                 const std::vector<double>& next, bool score, bool* fell, long* steps, long penalty_end = 0) const {
+    if (penalty_end <= 0) penalty_end = k_end;
     mjData* d = w.data.get();
     Controller& ctl = *w.controller;
     const int dims = static_cast<int>(dofs.size());
     double cost = 0;
     *fell = false;
-    bool have_prev = false;
     const long i_begin = k_begin * control_every;
     const long i_end = std::min(k_end * control_every, phys_end);
     for (long i = i_begin; i < i_end; ++i) {
@@ -107,10 +110,10 @@ struct Search {
         for (int j = 0; j < dims; ++j) w.correction[j] = RampCorrection(prev[j], next[j], frac);
         ctl.Apply(d, ref, w.correction.data(), nullptr);
         if (score && k % kGeometryEvery == 0) {
-          const double c = StepCost(w, ref, have_prev, fell);
-          have_prev = true;
+          const double c = StepCost(w, ref, w.have_prev, fell);
+          w.have_prev = true;
           if (*fell) {
-            cost += kFallPenalty * (1.0 + static_cast<double>(k_end - k) / kGeometryEvery);
+            cost += kFallPenalty * (1.0 + static_cast<double>(penalty_end - k) / kGeometryEvery);
             mj_step2(m, d);
             *steps += i - i_begin + 1;
             return cost;
@@ -122,7 +125,7 @@ struct Search {
       if (score && (d->warning[mjWARN_BADQACC].number > 0 || !std::isfinite(d->qvel[0]))) {
         *fell = true;
         *steps += i - i_begin + 1;
-        return cost + kFallPenalty * (1.0 + static_cast<double>(k_end * control_every - i) / (kGeometryEvery * control_every));
+        return cost + kFallPenalty * (1.0 + static_cast<double>(penalty_end * control_every - i) / (kGeometryEvery * control_every));
       }
     }
     *steps += i_end - i_begin;
@@ -276,7 +279,13 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     std::vector<double> c;
     double cost = 0;
     bool fell = false;
+    // Screening: the state at the window's end and the scoring's memory, to continue from.
+    SimState mid;
+    Vector3d prev_com, prev_ref_com;
   };
+  // Screening (screen < 1): every sample is rolled out over the window; only the best `keep`
+  // continue through the look-ahead, the rest leave the race.
+  const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? sc.samples : std::max(sc.elites, static_cast<int>(std::ceil(sc.screen * sc.samples)));
   std::vector<Candidate> cand(sc.samples);
   long w = 0;
   while (w < n_windows) {
@@ -306,18 +315,52 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       }
       // Rollouts in parallel: sample j goes to worker j % threads; every result lands in its own slot.
       std::vector<long> steps(threads, 0);
+      const long k_screen = keep < sc.samples ? k0 + s.window_steps : k_end;
       auto run = [&](int t) {
         for (int j = t; j < sc.samples; j += threads) {
-          starts[w]->Load(m, workers[t].data.get());
-          cand[j].cost = s.Rollout(workers[t], k0, k0, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t]);
+          Worker& wk = workers[t];
+          starts[w]->Load(m, wk.data.get());
+          wk.have_prev = false;
+          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], k_end);
+          if (k_screen < k_end && !cand[j].fell) {
+            cand[j].mid.Save(m, wk.data.get());
+            cand[j].prev_com = wk.prev_com;
+            cand[j].prev_ref_com = wk.prev_ref_com;
+          }
         }
       };
-      if (threads == 1) {
-        run(0);
-      } else {
-        std::vector<std::thread> pool;
-        for (int t = 0; t < threads; ++t) pool.emplace_back(run, t);
-        for (auto& th : pool) th.join();
+      auto parallel = [&](const std::function<void(int)>& f) {
+        if (threads == 1) {
+          f(0);
+        } else {
+          std::vector<std::thread> pool;
+          for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
+          for (auto& th : pool) th.join();
+        }
+      };
+      parallel(run);
+      if (k_screen < k_end) {
+        // The best `keep` by their window cost (ties by index) go on; the rest are out.
+        std::vector<int> first(sc.samples);
+        std::iota(first.begin(), first.end(), 0);
+        std::stable_sort(first.begin(), first.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+        std::vector<int> go;
+        for (int r = 0; r < sc.samples; ++r) {
+          const int j = first[r];
+          if (r < keep && !cand[j].fell) go.push_back(j);
+          else if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
+        }
+        parallel([&](int t) {
+          for (size_t g = t; g < go.size(); g += threads) {
+            const int j = go[g];
+            Worker& wk = workers[t];
+            cand[j].mid.Load(m, wk.data.get());
+            wk.prev_com = cand[j].prev_com;
+            wk.prev_ref_com = cand[j].prev_ref_com;
+            wk.have_prev = true;
+            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t]);
+          }
+        });
       }
       for (long n : steps) out.rollout_steps += n;
       // Fixed-order reduction: by cost, ties by sample index.
@@ -356,6 +399,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     starts[w]->Load(m, w0.data.get());
     bool fell_commit = false;
     long commit_steps = 0;
+    w0.have_prev = false;
     s.Rollout(w0, k0, k0, k_commit, n_steps, prev, best.c, false, &fell_commit, &commit_steps);
     out.rollout_steps += commit_steps;
     knots.push_back(best.c);

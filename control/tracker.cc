@@ -164,6 +164,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.iterations = whole("iterations", 1, 1000);
   sc.elites = whole("elites", 1, 100000);
   if (sc.elites > sc.samples) throw InputError(f, LineOf(sn["elites"]), "expected control.sampling.elites <= samples");
+  sc.screen = ReadDouble(sn["screen"], f, "control.sampling.screen");
+  if (!(sc.screen > 0 && sc.screen <= 1)) throw InputError(f, LineOf(sn["screen"]), fmt::format("expected control.sampling.screen in (0, 1], got {}", sc.screen));
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
   for (const auto& kv : sn["sigma"]) {

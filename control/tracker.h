@@ -74,6 +74,7 @@ struct BalanceConfig {
 struct SamplingConfig {
   double window = 0.1, lookahead = 0.3;  // s
   int samples = 24, iterations = 2, elites = 6;
+  double screen = 1.0;  // fraction of samples continued past the window into the look-ahead
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)

@@ -71,6 +71,26 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   EXPECT_LE(rep["max_torque_ratio"].get<double>(), 1.0);
 }
 
+TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
+  const model::Clip clip = ShortWalk(0.4);
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "control.sampling.lookahead=0.2");
+  YAML::Node screened = YAML::Clone(config);
+  SetConfigValue(screened, "control.sampling.screen=0.5");
+  TrackHooks one, two;
+  one.threads = 1;
+  two.threads = 2;
+  const TrackResult full = Track(clip, config, one);
+  const TrackResult a = Track(clip, screened, one);
+  const TrackResult b = Track(clip, screened, two);
+  EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
+  EXPECT_TRUE(a.report["replay_exact"].get<bool>());
+  // Half the samples skip the 0.2 s look-ahead of each 0.3 s rollout.
+  const double ratio = static_cast<double>(a.report["rollout_steps"].get<long>()) / full.report["rollout_steps"].get<long>();
+  EXPECT_LT(ratio, 0.8);
+  EXPECT_GT(ratio, 0.5);
+}
+
 TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   // The inverse-dynamics base (with root-target corrections): the same guarantees.
   const model::Clip clip = ShortWalk(0.4);
@@ -112,7 +132,8 @@ TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
-                                "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2"}) {
+                                "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
+                                "control.sampling.screen=0", "control.sampling.screen=1.5"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
