@@ -232,7 +232,8 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
   }
   const double mass2 = body_mass * body_mass;
   const double sd2 = w_.dynamics / mass2, sc2 = w_.contact, sf2 = w_.force / mass2;
-  const int nr = std::min(6, nv);
+  // The unactuated rows: the free root's six (a model without one has none: then no force is needed).
+  const int nr = m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE && m->jnt_dofadr[0] == 0 ? 6 : 0;
   const auto Mr = M_.topRows(nr);
   const Eigen::VectorXd cr = c_.head(nr);
   G_ = Q.topRows(nr);
@@ -285,7 +286,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
   MrT_ = Mr.transpose();
   X_ = llt.solve(MrT_);  // nv x 6
   lambda_ = Eigen::VectorXd::Zero(nl);
-  if (nl > 0) {
+  if (nl > 0 && nr > 0) {
     // The reduced problem: S = G^T K G + sf2 I, r = G^T b with K and b 6-dimensional.
     Eigen::MatrixXd K = -(sd2 * sd2) * (Mr * X_);
     K.diagonal().array() += sd2;
