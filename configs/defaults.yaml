@@ -89,7 +89,9 @@ control:
                              #   error and step_cv m per m/s of COM velocity error (capped by
                              #   control.balance.max_shift)
   sampling:                  # control.tracker: sampling (SAMCON-style search over the base's targets)
-    base: spd                # base controller: spd (with support and balance) | id
+    base: spd                # base controller: spd (with support and balance) | id | mixed (each window:
+                             #   half the samples with each; the best wins)
+    id_spread: 0.35          # mixed: the id samples' spread as a fraction of sigma (the id law is stiffer)
     sigma_root_position: 0   # m, with base id: spread of corrections of the root's target position
     sigma_root_rotation: 0   # rad, and orientation (the id law reaches them through ground forces)
     window: 0.1              # s, committed per search

@@ -81,6 +81,17 @@ inline bool LawIsId(const TrackConfig& tc) {
   return tc.tracker == TrackerKind::kInverseDynamics || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_id);
 }
 
+// The mixed sampling base's second law: the same config with the id law.
+inline TrackConfig IdVariant(const TrackConfig& tc) {
+  TrackConfig v = tc;
+  v.tracker = TrackerKind::kInverseDynamics;
+  v.sampling.base_mixed = false;
+  return v;
+}
+
+// Whether the reference stream must carry smoothed accelerations (the id law may run).
+inline bool NeedsSmoothAcceleration(const TrackConfig& tc) { return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed); }
+
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;
 
@@ -182,6 +193,12 @@ struct CorrectionPlan {
   long window_steps = 60;              // control steps per window
   int dims = 0;                        // corrected DoFs
   std::vector<std::vector<double>> knots;  // per window: dims values
+  std::vector<char> id;                    // per window: 1 if it runs the id law (mixed base)
+  // Whether control step k runs the id law (beyond the last window: the last window's law).
+  bool IdAt(long k) const {
+    if (id.empty()) return false;
+    return id[std::min<size_t>(static_cast<size_t>(k / window_steps), id.size() - 1)] != 0;
+  }
   // The correction at control step k (dims values) into `out`.
   void At(long k, double* out) const;
 };

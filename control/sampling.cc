@@ -65,7 +65,8 @@ class Normal {
 // What one worker needs: its own mjData and controller (scratch buffers).
 struct Worker {
   sim::MjDataPtr data;
-  std::unique_ptr<Controller> controller;
+  std::unique_ptr<Controller> controller, controller_id;  // the base law; the id law (mixed base)
+  Controller* active = nullptr;                          // the law of the current rollout
   std::vector<double> correction;
   Vector3d prev_com = Vector3d::Zero(), prev_ref_com = Vector3d::Zero();
   bool have_prev = false;  // prev_com holds the last scored step (a rollout continues from it)
@@ -92,10 +93,11 @@ struct Search {
   // `window_start` and holding `next` after it. Returns the cost; sets *fell.
   // A fall's penalty counts the scored steps left to `penalty_end` (the horizon; 0: k_end).
   double Rollout(Worker& w, long window_start, long k_begin, long k_end, long phys_end, const std::vector<double>& prev,
-                 const std::vector<double>& next, bool score, bool* fell, long* steps, long penalty_end = 0) const {
+                 const std::vector<double>& next, bool score, bool* fell, long* steps, long penalty_end = 0, bool id_law = false) const {
     if (penalty_end <= 0) penalty_end = k_end;
+    w.active = id_law && w.controller_id ? w.controller_id.get() : w.controller.get();
     mjData* d = w.data.get();
-    Controller& ctl = *w.controller;
+    Controller& ctl = *w.active;
     const int dims = static_cast<int>(dofs.size());
     double cost = 0;
     *fell = false;
@@ -135,10 +137,10 @@ struct Search {
   // The cost of the state in w.data (after mj_step1 and the controller) against `ref`.
   double StepCost(Worker& w, const RefStep& ref, bool have_prev, bool* fell) const {
     const mjData* d = w.data.get();
-    const Eigen::VectorXd& perr = w.controller->position_error();
+    const Eigen::VectorXd& perr = w.active->position_error();
     double pose = 0;
     for (int a = 0; a < m->nu; ++a) {
-      const int dof = w.controller->actuator_dof()[a];
+      const int dof = w.active->actuator_dof()[a];
       pose += perr[dof] * perr[dof];
     }
     // The error of the corrected DoFs against the reference itself, not the moved target.
@@ -178,7 +180,7 @@ struct Search {
     }
     double effort = 0;
     for (int a = 0; a < m->nu; ++a) {
-      const double s = w.controller->strength()[w.controller->actuator_dof()[a]];
+      const double s = w.active->strength()[w.active->actuator_dof()[a]];
       effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
     }
     effort /= std::max(1, m->nu);
@@ -206,7 +208,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
 
   // The reference, computed in the order Track computes it (so the values are the same bits):
   // step 0 twice (the initial state, then the first control step), then 1, 2, ...
-  ReferenceStream stream(clip, compiled, t0, control_dt, LawIsId(tc) ? kAccelWindow : 0.0);
+  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsSmoothAcceleration(tc) ? kAccelWindow : 0.0);
   const RefStep initial = stream.Next(0);
   const long n_refs = s.n_control + s.lookahead_steps + 1;
   s.refs.reserve(n_refs);
@@ -250,6 +252,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     w.data.reset(mj_makeData(m));
     w.controller = std::make_unique<Controller>(compiled, tc);
     w.controller->corrected_dofs = s.dofs;
+    if (sc.base_mixed) {
+      w.controller_id = std::make_unique<Controller>(compiled, IdVariant(tc));
+      w.controller_id->corrected_dofs = s.dofs;
+    }
     w.correction.assign(dims, 0.0);
   }
 
@@ -269,6 +275,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     starts[0]->Save(m, d0.get());
   }
   std::vector<std::vector<double>> knots;
+  std::vector<char> laws;
   std::vector<double> window_cost;
   std::vector<int> attempts(n_windows, 0);
   std::vector<char> window_failed;
@@ -279,6 +286,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     std::vector<double> c;
     double cost = 0;
     bool fell = false;
+    bool id = false;  // mixed base: this sample runs the id law
     // Screening: the state at the window's end and the scoring's memory, to continue from.
     SimState mid;
     Vector3d prev_com, prev_ref_com;
@@ -303,13 +311,14 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       for (int j = 0; j < sc.samples; ++j) {
         Normal normal(StreamSeed(tc.seed, w, attempts[w], it, j));
         cand[j].c.resize(dims);
+        cand[j].id = sc.base_mixed ? j % 2 == 0 : sc.base_id;
         for (int q = 0; q < dims; ++q) {
           const double limit = 3 * s.sigma[q] * boost;
           // The first iteration's first two samples: the previous choice held, and halved.
           double value = 0;
           if (it == 0 && j == 0) value = mean[q];
           else if (it == 0 && j == 1) value = 0.5 * mean[q];
-          else value = mean[q] + sd[q] * normal();
+          else value = mean[q] + (cand[j].id && sc.base_mixed ? sc.id_spread : 1.0) * sd[q] * normal();
           cand[j].c[q] = std::clamp(value, -limit, limit);
         }
       }
@@ -321,7 +330,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
           Worker& wk = workers[t];
           starts[w]->Load(m, wk.data.get());
           wk.have_prev = false;
-          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], k_end);
+          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], k_end, cand[j].id);
           if (k_screen < k_end && !cand[j].fell) {
             cand[j].mid.Save(m, wk.data.get());
             cand[j].prev_com = wk.prev_com;
@@ -358,7 +367,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
             wk.prev_com = cand[j].prev_com;
             wk.prev_ref_com = cand[j].prev_ref_com;
             wk.have_prev = true;
-            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t]);
+            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], 0, cand[j].id);
           }
         });
       }
@@ -388,6 +397,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       for (long b = w - back; b <= w; ++b) ++attempts[b];
       w -= back;
       knots.resize(w);
+      laws.resize(w);
       window_cost.resize(w);
       window_failed.resize(w);
       starts.resize(w + 1);
@@ -400,9 +410,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     bool fell_commit = false;
     long commit_steps = 0;
     w0.have_prev = false;
-    s.Rollout(w0, k0, k0, k_commit, n_steps, prev, best.c, false, &fell_commit, &commit_steps);
+    s.Rollout(w0, k0, k0, k_commit, n_steps, prev, best.c, false, &fell_commit, &commit_steps, 0, best.id);
     out.rollout_steps += commit_steps;
     knots.push_back(best.c);
+    laws.push_back(best.id ? 1 : 0);
     window_cost.push_back(best.cost);
     window_failed.push_back(best.fell ? 1 : 0);
     starts.emplace_back(std::in_place);
@@ -423,6 +434,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     }
   }
   out.plan.knots = std::move(knots);
+  if (sc.base_mixed) out.plan.id = std::move(laws);
   out.windows = static_cast<int>(n_windows);
   out.failed_windows = static_cast<int>(std::count(window_failed.begin(), window_failed.end(), 1));
   const double scored_per_window = std::max(1.0, static_cast<double>(s.window_steps + s.lookahead_steps) / kGeometryEvery);

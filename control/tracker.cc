@@ -114,8 +114,13 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   const YAML::Node sn = ctl["sampling"];
   SamplingConfig& sc = c.sampling;
   const std::string base = ReadString(sn["base"], f, "control.sampling.base");
-  if (base != "spd" && base != "id") throw InputError(f, LineOf(sn["base"]), "expected control.sampling.base spd or id, got '" + base + "'");
+  if (base != "spd" && base != "id" && base != "mixed") {
+    throw InputError(f, LineOf(sn["base"]), "expected control.sampling.base spd, id or mixed, got '" + base + "'");
+  }
   sc.base_id = base == "id";
+  sc.base_mixed = base == "mixed";
+  sc.id_spread = ReadDouble(sn["id_spread"], f, "control.sampling.id_spread");
+  if (!(sc.id_spread > 0 && sc.id_spread <= 1)) throw InputError(f, LineOf(sn["id_spread"]), fmt::format("expected control.sampling.id_spread in (0, 1], got {}", sc.id_spread));
   sc.sigma_root_position = ReadDouble(sn["sigma_root_position"], f, "control.sampling.sigma_root_position");
   sc.sigma_root_rotation = ReadDouble(sn["sigma_root_rotation"], f, "control.sampling.sigma_root_rotation");
   if (sc.sigma_root_position < 0 || sc.sigma_root_rotation < 0) throw InputError(f, LineOf(sn), "expected non-negative control.sampling.sigma_root_position and sigma_root_rotation");
@@ -254,8 +259,11 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
 
-  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::LawIsId(tc) ? internal::kAccelWindow : 0.0);
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsSmoothAcceleration(tc) ? internal::kAccelWindow : 0.0);
   internal::Controller controller(compiled, tc);
+  // The mixed sampling base also runs the id law, in the windows whose best sample used it.
+  std::unique_ptr<internal::Controller> controller_id;
+  if (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed) controller_id = std::make_unique<internal::Controller>(compiled, internal::IdVariant(tc));
   // The sampling tracker searches corrections of the PD targets first; this run then replays them.
   std::optional<internal::SamplingOutcome> sampling;
   std::vector<double> correction;
@@ -265,6 +273,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
     sampling = internal::SearchCorrections(clip, compiled, tc, t0, n_steps, control_every, {nullptr, hooks.status, hooks.threads});
     search_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
     controller.corrected_dofs = sampling->plan_dofs;
+    if (controller_id) controller_id->corrected_dofs = sampling->plan_dofs;
     correction.resize(sampling->plan.dims);
   }
 
@@ -360,8 +369,9 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
       const long k = i / control_every;
       ref = &reference.Next(k);
       if (sampling) sampling->plan.At(k, correction.data());
-      controller.Apply(d, *ref, sampling ? correction.data() : nullptr, &stats);
-      force_w = controller.root_force();
+      internal::Controller& law = controller_id && sampling->plan.IdAt(k) ? *controller_id : controller;
+      law.Apply(d, *ref, sampling ? correction.data() : nullptr, &stats);
+      force_w = law.root_force();
       if (log) {
         log->ctrl.insert(log->ctrl.end(), d->ctrl, d->ctrl + nu);
         log->root_force.insert(log->root_force.end(), d->qfrc_applied, d->qfrc_applied + 6);
@@ -469,6 +479,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
     r["rollout_steps"] = sampling->rollout_steps;
     r["cost_final"] = sampling->cost_final;
     r["corrected_dofs"] = sampling->plan.dims;
+    if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);
     r["search_s"] = search_s;
     // The run replays the search's choices: its final state must be the search's, bit for bit.
     r["replay_exact"] = status == "ok" && steps_done == n_steps && std::equal(sampling->qpos_end.begin(), sampling->qpos_end.end(), d->qpos) &&

@@ -78,6 +78,8 @@ struct SamplingConfig {
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
+  bool base_mixed = false;  // mixed: half the samples of each window with each base; the best wins
+  double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)
   // With base id: spreads of corrections of the root's target position (m) and orientation (rad).
   double sigma_root_position = 0, sigma_root_rotation = 0;
   double w_pose = 1, w_root = 10, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,

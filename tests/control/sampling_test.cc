@@ -108,6 +108,16 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   // Root position corrections (3) join the joint ones.
   const TrackResult spd = Track(clip, SmallSearch(), one);
   EXPECT_EQ(a.report["corrected_dofs"].get<int>(), spd.report["corrected_dofs"].get<int>() + 3);
+  // The mixed base: each window's best sample picks its law; the replay runs the same laws.
+  YAML::Node mixed = SmallSearch();
+  SetConfigValue(mixed, "control.sampling.base=mixed");
+  const TrackResult c = Track(clip, mixed, one);
+  const TrackResult d = Track(clip, mixed, two);
+  EXPECT_EQ(Bvh(clip, c), Bvh(clip, d));
+  EXPECT_TRUE(c.report["replay_exact"].get<bool>()) << c.report.dump(2);
+  EXPECT_EQ(c.report["assist_impulse_Ns"].get<double>(), 0.0);
+  ASSERT_TRUE(c.report.contains("id_windows"));
+  EXPECT_LE(c.report["id_windows"].get<long>(), c.report["windows"].get<long>());
   YAML::Node bad = SmallSearch();
   SetConfigValue(bad, "control.sampling.base=pid");
   EXPECT_THROW(Track(clip, bad), InputError);
