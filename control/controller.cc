@@ -571,7 +571,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     id_->ref_a = ref.a_smooth.data();
     id_->soles.clear();
     for (const Sole& sole : soles_) {
-      if (ref.geom_held[sole.geom] && sim::GeomLowestPoint(m, d, sole.geom) < kSoleReach) id_->soles.push_back({sole.geom, sole.axis});
+      if (ground_geom_ >= 0 && ref.geom_held[sole.geom] && sim::GeomLowestPoint(m, d, sole.geom) < kSoleReach) id_->soles.push_back({sole.geom, sole.axis});
     }
     id_->Solve(d, a_des_, ref.geom_held, ground_geom_, body_mass_, &tau_);
     for (int dof = 0; dof < nv; ++dof) tau_[dof] += tau_ff_[dof];
