@@ -15,7 +15,10 @@ namespace {
 using charsim::testing::RunCommand;
 using viewer::Image;
 
-std::string Cli() { return charsim::testing::CharsimBinary(); }
+// The CLI with LeakSanitizer's exit check off (other ASan checks stay on): `view` and `render`
+// pause LSan for Mesa's driver allocations, but under xvfb LSan's own stop-the-world tracer was
+// seen to crash (signal 11) at exit in one of two clean-clone runs. Ignored by normal builds.
+std::string Cli() { return "env ASAN_OPTIONS=\"${ASAN_OPTIONS:+$ASAN_OPTIONS:}detect_leaks=0\" " + charsim::testing::CharsimBinary(); }
 
 // Pixels of the body's colour (orange: red well above blue) within the central third of the image.
 int BodyPixelsNearCentre(const Image& im) {
