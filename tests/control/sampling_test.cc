@@ -35,6 +35,12 @@ YAML::Node SmallSearch(uint64_t seed = 7) {
   return config;
 }
 
+TrackHooks Threads(int n) {
+  TrackHooks hooks;
+  hooks.threads = n;
+  return hooks;
+}
+
 std::string Bvh(const model::Clip& clip, const TrackResult& r) {
   std::ostringstream out;
   model::WriteBvh(out, clip.skeleton, clip.layout, r.motion);
@@ -43,9 +49,7 @@ std::string Bvh(const model::Clip& clip, const TrackResult& r) {
 
 TEST(Sampling, SameSeedGivesByteIdenticalBvhWithOneAndTwoThreads) {
   const model::Clip clip = ShortWalk(0.6);
-  TrackHooks one, two;
-  one.threads = 1;
-  two.threads = 2;
+  const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult a = Track(clip, SmallSearch(), one);
   const TrackResult b = Track(clip, SmallSearch(), two);
   EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
@@ -77,9 +81,7 @@ TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
   SetConfigValue(config, "control.sampling.lookahead=0.2");
   YAML::Node screened = YAML::Clone(config);
   SetConfigValue(screened, "control.sampling.screen=0.5");
-  TrackHooks one, two;
-  one.threads = 1;
-  two.threads = 2;
+  const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult full = Track(clip, config, one);
   const TrackResult a = Track(clip, screened, one);
   const TrackResult b = Track(clip, screened, two);
@@ -97,9 +99,7 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "control.sampling.base=id");
   SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
-  TrackHooks one, two;
-  one.threads = 1;
-  two.threads = 2;
+  const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult a = Track(clip, config, one);
   const TrackResult b = Track(clip, config, two);
   EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
