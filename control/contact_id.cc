@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "model/rotation.h"
+
 namespace charsim::control::internal {
 
 namespace {
@@ -119,7 +121,7 @@ void SolveNonNegativeLowRankQp(const Eigen::MatrixXd& G, const Eigen::MatrixXd& 
       out);
 }
 
-ContactId::ContactId(const mjModel* m, const ContactIdWeights& w) : m_(m), w_(w), nv_(m->nv) {
+ContactId::ContactId(const mjModel* m, const IdConfig& config) : m_(m), w_(config), nv_(m->nv) {
   M_.resize(nv_, nv_);
   H_.resize(nv_, nv_);
   c_.resize(nv_);
@@ -231,7 +233,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
     Q.middleCols(4 * i, 4) = Jp_.middleRows(3 * i, 3).transpose() * edges_[i];
   }
   const double mass2 = body_mass * body_mass;
-  const double sd2 = w_.dynamics / mass2, sc2 = w_.contact, sf2 = w_.force / mass2;
+  const double sd2 = w_.w_dynamics / mass2, sc2 = w_.w_contact, sf2 = w_.w_force / mass2;
   // The unactuated rows: the free root's six (a model without one has none: then no force is needed).
   const int nr = m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE && m->jnt_dofadr[0] == 0 ? 6 : 0;
   const auto Mr = M_.topRows(nr);
@@ -240,7 +242,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
   // Normal equations of the qacc block.
   H_.noalias() = sd2 * Mr.transpose() * Mr;
   for (int i = 0; i < nv; ++i) {
-    const double wt = i < nr ? w_.root : 1.0;
+    const double wt = i < nr ? w_.w_root : 1.0;
     H_(i, i) += wt;
     g_[i] = wt * a_des[i];
   }
@@ -255,6 +257,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
   // World-space tasks.
   if (ref_xpos && ref_xquat && ref_v && ref_a) {
     const Eigen::Map<const Eigen::VectorXd> v(d->qvel, nv), vr(ref_v, nv), ar(ref_a, nv);
+    const double task_kp = w_.task_omega * w_.task_omega, task_kd = 2 * w_.task_omega;
     for (const BodyTask& t : tasks) {
       const int b = t.body;
       mj_jacBody(m, d, jacp_.data(), jacr_.data(), b);
@@ -270,10 +273,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
         } else {
           const Eigen::Quaterniond q(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
           const Eigen::Quaterniond qr(ref_xquat[4 * b], ref_xquat[4 * b + 1], ref_xquat[4 * b + 2], ref_xquat[4 * b + 3]);
-          Eigen::Quaterniond dq = qr * q.conjugate();
-          if (dq.w() < 0) dq.coeffs() = -dq.coeffs();
-          const double sn = dq.vec().norm();
-          e = sn < 1e-12 ? Eigen::Vector3d(2 * dq.vec()) : Eigen::Vector3d(dq.vec() * (2 * std::atan2(sn, dq.w()) / sn));
+          e = model::QuaternionToRotationVector(qr * q.conjugate());  // world frame
         }
         Eigen::Vector3d target = Jt_ * ar + task_kp * e + task_kd * (Jt_ * (vr - v));
         if (part == 0 && t.held) target.z() = -task_kp * std::max(0.0, t.sole_height) - task_kd * Jt_.row(2).dot(v);

@@ -22,16 +22,9 @@
 #include <Eigen/Core>
 #include <vector>
 
-namespace charsim::control::internal {
+#include "control/tracker.h"
 
-struct ContactIdWeights {
-  double root = 0.1;        // tracking weight of the six root rows (joints: 1)
-  double dynamics = 1e6;    // of the root's equation of motion (per kg², so mass-free)
-  double contact = 1e4;     // of a held contact point's acceleration
-  double force = 1e-4;      // regularisation of the contact forces (per kg²)
-  double friction = 0.8;    // fraction of the geom friction the pyramid uses
-  double contact_damping = 20;  // 1/s: a held point's velocity decays at this rate
-};
+namespace charsim::control::internal {
 
 // A world-space task: body `body`'s origin position and/or orientation follows the reference's,
 // desired acceleration J a_ref + kp (x_ref - x) + kd J (v_ref - v) (J-dot terms neglected).
@@ -58,9 +51,9 @@ inline constexpr double kSoleTouch = 0.002;  // m: a corner this low may carry f
 
 class ContactId {
  public:
-  ContactId(const mjModel* m, const ContactIdWeights& w);
+  // Weights, friction and gains from `config` (control.id; see IdConfig).
+  ContactId(const mjModel* m, const IdConfig& config);
   std::vector<BodyTask> tasks;
-  double task_kp = 100, task_kd = 20;
   // The reference's body poses (3 nbody, 4 nbody), velocity and acceleration (nv) for the tasks.
   const double *ref_xpos = nullptr, *ref_xquat = nullptr, *ref_v = nullptr, *ref_a = nullptr;
   // `held[g]`: contacts of body geom g with `ground_geom` carry force (the reference keeps them).
@@ -76,7 +69,7 @@ class ContactId {
 
  private:
   const mjModel* m_;
-  ContactIdWeights w_;
+  IdConfig w_;  // control.id
   int nv_;
   Eigen::MatrixXd M_, H_, Jp_, G_, MrT_, X_, S_;
   Eigen::VectorXd c_, g_, qacc_, lambda_, r_, tmp_;

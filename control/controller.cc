@@ -19,14 +19,14 @@ Vector3d ClampNorm(const Vector3d& v, double max) {
 
 }  // namespace
 
-ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, double accel_window)
+ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law)
     : clip_(clip),
       compiled_(compiled),
       m_(compiled.model()),
       t0_(t0),
       control_dt_(control_dt),
       fd_h_(std::min(clip.motion.frame_time, 1.0 / 120.0)),
-      accel_window_(accel_window),
+      for_id_law_(for_id_law),
       ref_data_(mj_makeData(compiled.model())) {
   step_.q.resize(m_->nq);
   step_.v.resize(m_->nv);
@@ -36,14 +36,13 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   step_.body_quat.resize(4 * m_->nbody);
   for (auto& g : grid_q_) g.resize(m_->nq);
   for (auto& g : grid_v_) g.resize(m_->nv);
+  if (!for_id_law_) return;
   step_.geom_held.assign(m_->ngeom, 0);
-  if (accel_window_ > 0) {
-    step_.a_smooth.resize(m_->nv);
-    qc_.resize(m_->nq);
-    for (int i = 0; i < 2; ++i) {
-      qa_[i].resize(m_->nq);
-      va_[i].resize(m_->nv);
-    }
+  step_.a_smooth.resize(m_->nv);
+  qc_.resize(m_->nq);
+  for (int i = 0; i < 2; ++i) {
+    qa_[i].resize(m_->nq);
+    va_[i].resize(m_->nv);
   }
   // The geoms' lowest heights at every geometry refresh of the clip, for the held flags.
   const double every = kGeometryEvery * control_dt;
@@ -109,10 +108,10 @@ void ReferenceStream::Sample(double t, bool first) {
   clip_.Sample(t0_ + t, &posture_);
   compiled_.PostureToQpos(posture_, first ? nullptr : step_.q.data(), step_.q.data());
   ReferenceVelocity(t);
-  if (accel_window_ > 0) {
+  if (for_id_law_) {
     // The difference stays inside [t0, end] (a skipped T-pose frame lies before t0): near the
     // ends it is taken around the nearest time that allows it.
-    const double h = accel_window_;
+    const double h = kAccelWindow;
     const double end = clip_.duration() - t0_;
     const double tc = end > 2 * h ? std::clamp(t, h, end - h) : 0.5 * end;
     const double hh = end > 2 * h ? h : std::max(0.25 * end, 1e-3);
@@ -137,7 +136,7 @@ const RefStep& ReferenceStream::Next(long k) {
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
     for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = sim::GeomLowestPoint(m_, rd, g);
-    HeldFlags(k / kGeometryEvery);
+    if (for_id_law_) HeldFlags(k / kGeometryEvery);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
     std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
     step_.com = Vector3d(rd->subtree_com);
@@ -264,18 +263,9 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   jacr_.resize(3 * nv);
   law_id_ = LawIsId(tc);
   if (law_id_) {
-    ContactIdWeights w;
-    w.root = tc.id.w_root;
-    w.dynamics = tc.id.w_dynamics;
-    w.contact = tc.id.w_contact;
-    w.force = tc.id.w_force;
-    w.friction = tc.id.friction;
-    w.contact_damping = tc.id.contact_damping;
-    id_ = std::make_unique<ContactId>(m, w);
+    id_ = std::make_unique<ContactId>(m, tc.id);
     a_des_.resize(nv);
     id_ref_.reset(mj_makeData(m));
-    id_->task_kp = tc.id.task_omega * tc.id.task_omega;
-    id_->task_kd = 2 * tc.id.task_omega;
     for (const sim::SegmentInfo& seg : compiled.segments()) {
       if (seg.body < 0) continue;
       BodyTask t;

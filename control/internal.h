@@ -35,14 +35,15 @@ inline constexpr double kHeldMax = 0.15;        // m
 // The reference at one control step.
 struct RefStep {
   std::vector<double> q, v, a;  // qpos target (nq), velocity (nv), acceleration (nv)
-  // The acceleration as a central second difference over +-accel_window (nv; only when the
-  // stream was made with one): mocap noise, amplified by 1/h², drowns a 1/120 s difference.
+  // The acceleration as a central second difference over +-kAccelWindow (nv; only in a stream
+  // made for the id law): mocap noise, amplified by 1/h², drowns a 1/120 s difference.
   std::vector<double> a_smooth;
   // Refreshed every kGeometryEvery control steps (the last refresh otherwise):
   std::vector<double> geom_low;   // lowest world z of each geom (ngeom)
   // Whether the reference keeps each geom on the ground (ngeom): within kHeldTolerance of its own
   // lowest height over the surrounding +-kHeldWindow s, and at most kHeldMax high. Mocap feet
-  // often hover a few centimetres in stance; a fixed height threshold misses those.
+  // often hover a few centimetres in stance; a fixed height threshold misses those. Only in a
+  // stream made for the id law (the others use kHoldHeight).
   std::vector<char> geom_held;
   std::vector<double> body_pos;   // world position of each body (3 nbody)
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
@@ -54,7 +55,8 @@ struct RefStep {
 // previous step, as the qpos targets must).
 class ReferenceStream {
  public:
-  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, double accel_window = 0);
+  // `for_id_law`: also the smoothed accelerations and held flags the id law uses.
+  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law = false);
   // The reference at control step k; k must be the previous call's k or k + 1 (0 first).
   const RefStep& Next(long k);
 
@@ -64,7 +66,8 @@ class ReferenceStream {
   const model::Clip& clip_;
   const sim::CompiledModel& compiled_;
   const mjModel* m_;
-  double t0_, control_dt_, fd_h_, accel_window_;
+  double t0_, control_dt_, fd_h_;
+  bool for_id_law_;
   std::vector<double> qa_[2], va_[2], qc_;
   long last_k_ = -1;
   RefStep step_;
@@ -89,8 +92,8 @@ inline TrackConfig IdVariant(const TrackConfig& tc) {
   return v;
 }
 
-// Whether the reference stream must carry smoothed accelerations (the id law may run).
-inline bool NeedsSmoothAcceleration(const TrackConfig& tc) { return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed); }
+// Whether the reference stream must carry what the id law needs (the id law may run).
+inline bool NeedsIdReference(const TrackConfig& tc) { return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed); }
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;

@@ -124,7 +124,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.sigma_root_position = ReadDouble(sn["sigma_root_position"], f, "control.sampling.sigma_root_position");
   sc.sigma_root_rotation = ReadDouble(sn["sigma_root_rotation"], f, "control.sampling.sigma_root_rotation");
   if (sc.sigma_root_position < 0 || sc.sigma_root_rotation < 0) throw InputError(f, LineOf(sn), "expected non-negative control.sampling.sigma_root_position and sigma_root_rotation");
-  const bool law_id = c.tracker == TrackerKind::kInverseDynamics || (c.tracker == TrackerKind::kSampling && sc.base_id);
+  const bool law_id = internal::LawIsId(c);
   const YAML::Node sp = ctl["support"];
   // auto: support is part of the sampling tracker's stable PD base (the id law makes its own
   // ground forces); foot placement is on for the sampling tracker and for id; off for pd, spd.
@@ -259,7 +259,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
 
-  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsSmoothAcceleration(tc) ? internal::kAccelWindow : 0.0);
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsIdReference(tc));
   internal::Controller controller(compiled, tc);
   // The mixed sampling base also runs the id law, in the windows whose best sample used it.
   std::unique_ptr<internal::Controller> controller_id;

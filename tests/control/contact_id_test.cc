@@ -103,7 +103,7 @@ TEST(ContactId, StandingTorquesHoldTheBodyWithTheGroundCarryingItsWeight) {
   const TrackConfig tc = ReadTrackConfig(config);
   const sim::CompiledModel compiled = CompileForTrack(clip, tc);
   const mjModel* m = compiled.model();
-  internal::ReferenceStream stream(clip, compiled, 0.0, 1.0 / 600, internal::kAccelWindow);
+  internal::ReferenceStream stream(clip, compiled, 0.0, 1.0 / 600, /*for_id_law=*/true);
   sim::MjDataPtr data(mj_makeData(m));
   mjData* d = data.get();
   internal::InitialState(m, stream.Next(0), d);
@@ -119,10 +119,7 @@ TEST(ContactId, StandingTorquesHoldTheBodyWithTheGroundCarryingItsWeight) {
   mj_step1(m, d);
   const internal::RefStep& ref = stream.Next(k);
   Eigen::VectorXd a_des = Eigen::VectorXd::Zero(m->nv);
-  internal::ContactIdWeights w;
-  w.dynamics = tc.id.w_dynamics;
-  w.contact = tc.id.w_contact;
-  internal::ContactId id(m, w);
+  internal::ContactId id(m, tc.id);
   double mass = 0;
   for (int b = 1; b < m->nbody; ++b) mass += m->body_mass[b];
   Eigen::VectorXd tau(m->nv);
