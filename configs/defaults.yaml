@@ -10,6 +10,8 @@ sim:
                                     # here because the contact solver converges in fewer iterations)
   integrator: euler          # euler | implicit
   iterations: 30             # constraint solver iterations
+  solver: newton             # newton | cg | pgs: MuJoCo's constraint solver
+  tolerance: 1.0e-8          # the solver stops early below this relative improvement
   gravity: -9.81             # m/s², along the world's up axis
   ground: true               # add a ground plane at height 0
 

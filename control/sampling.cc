@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <atomic>
 #include <functional>
 #include <chrono>
 #include <cmath>
@@ -322,11 +323,15 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
           cand[j].c[q] = std::clamp(value, -limit, limit);
         }
       }
-      // Rollouts in parallel: sample j goes to worker j % threads; every result lands in its own slot.
+      // Rollouts in parallel: each worker takes the next sample not yet taken (cores of unequal
+      // speed and samples that fall early would leave a fixed split idle); every result lands in
+      // its sample's own slot and depends on nothing of the worker's (each rollout loads its
+      // start state), so which worker ran a sample does not change a bit.
       std::vector<long> steps(threads, 0);
       const long k_screen = keep < sc.samples ? k0 + s.window_steps : k_end;
+      std::atomic<int> next_sample{0};
       auto run = [&](int t) {
-        for (int j = t; j < sc.samples; j += threads) {
+        for (int j = next_sample++; j < sc.samples; j = next_sample++) {
           Worker& wk = workers[t];
           starts[w]->Load(m, wk.data.get());
           wk.have_prev = false;
@@ -359,8 +364,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
           if (r < keep && !cand[j].fell) go.push_back(j);
           else if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
         }
+        std::atomic<size_t> next_go{0};
         parallel([&](int t) {
-          for (size_t g = t; g < go.size(); g += threads) {
+          for (size_t g = next_go++; g < go.size(); g = next_go++) {
             const int j = go[g];
             Worker& wk = workers[t];
             cand[j].mid.Load(m, wk.data.get());

@@ -234,6 +234,12 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f) {
   }
   p.iterations = ReadInt(n["iterations"], f, "sim.iterations");
   if (p.iterations < 1) throw InputError(f, LineOf(n["iterations"]), "expected sim.iterations >= 1");
+  p.solver = ReadString(n["solver"], f, "sim.solver");
+  if (p.solver != "newton" && p.solver != "cg" && p.solver != "pgs") {
+    throw InputError(f, LineOf(n["solver"]), "expected sim.solver newton, cg or pgs, got '" + p.solver + "'");
+  }
+  p.tolerance = ReadDouble(n["tolerance"], f, "sim.tolerance");
+  if (!(p.tolerance >= 0 && p.tolerance < 1)) throw InputError(f, LineOf(n["tolerance"]), fmt::format("expected sim.tolerance in [0, 1), got {}", p.tolerance));
   p.gravity = ReadDouble(n["gravity"], f, "sim.gravity");
   p.ground = ReadBool(n["ground"], f, "sim.ground");
   return p;
@@ -755,8 +761,9 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   std::string x;
   x.reserve(1 << 16);
   fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
-  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" iterations=\"{}\" gravity=\"0 0 {:.9g}\"/>\n",
-                 physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", physics.iterations, physics.gravity);
+  const char* solver = physics.solver == "cg" ? "CG" : physics.solver == "pgs" ? "PGS" : "Newton";
+  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" solver=\"{}\" iterations=\"{}\" tolerance=\"{:.9g}\" gravity=\"0 0 {:.9g}\"/>\n",
+                 physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", solver, physics.iterations, physics.tolerance, physics.gravity);
   fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 300 + 6 * ns, 100 + 2 * ns);
   fmt::format_to(std::back_inserter(x),
                  "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"

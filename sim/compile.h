@@ -34,6 +34,8 @@ struct PhysicsOptions {
   double timestep = 1.0 / 1200.0;  // s
   std::string integrator = "euler";
   int iterations = 30;
+  std::string solver = "newton";  // newton | cg | pgs (MuJoCo's constraint solvers)
+  double tolerance = 1e-8;         // solver's early-termination tolerance (MuJoCo's default)
   double gravity = -9.81;  // m/s² along world Z
   bool ground = true;
 };
