@@ -42,7 +42,7 @@ int RunCompile(const CompileOptions& o) {
   control::TrackConfig tc = control::ReadTrackConfig(config);
   tc.character.source = CharacterSource(o.config);
   const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
-  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, clip.units, tc.character, tc.physics, &clip.motion);
+  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, clip.units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion);
   if (!o.output.empty()) {
     if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
     WriteFileAtomically(o.output, [&](std::ostream& out) { out << compiled.mjcf(); });

@@ -137,6 +137,8 @@ character:
   friction: 1.0              # ground and body sliding friction
   unit: ""                   # file length unit (m, cm, mm, inch, cmu); "": detect
   up: ""                     # file up axis (x, y, z); "": detect
+  still_joints: auto         # joints the motion never rotates: rigid (no DoFs; captured clips' helper and
+                             #   mesh bones) | actuated | auto: rigid for frame data, actuated for keyframes
   roles:
     # mass_fraction: de Leva (1996) male segment mass fractions (trunk split into pelvis 11.17 %,
     #   spine 16.33 %, chest 15.96 %; head 6.94 % split into neck 1 % and head 5.94 %), shared by

@@ -301,7 +301,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     ++out.window_searches;
     const long k0 = w * s.window_steps;
     const long k_commit = std::min(k0 + s.window_steps, s.n_control);
-    const long k_end = k0 + s.window_steps + s.lookahead_steps;
+    // The look-ahead ends with the clip: past its end there is no reference to follow (a held
+    // last frame of a run or a jump would count the landing foot as a fall).
+    const long k_end = std::min(k0 + s.window_steps + s.lookahead_steps, std::max(k_commit, s.n_control));
     const std::vector<double>& prev = w > 0 ? knots[w - 1] : zeros;
     const double boost = std::pow(2.0, attempts[w]);
     std::vector<double> mean = prev, sd(dims);
@@ -328,7 +330,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       // its sample's own slot and depends on nothing of the worker's (each rollout loads its
       // start state), so which worker ran a sample does not change a bit.
       std::vector<long> steps(threads, 0);
-      const long k_screen = keep < sc.samples ? k0 + s.window_steps : k_end;
+      const long k_screen = keep < sc.samples ? std::min(k0 + s.window_steps, k_end) : k_end;
       std::atomic<int> next_sample{0};
       auto run = [&](int t) {
         for (int j = next_sample++; j < sc.samples; j = next_sample++) {

@@ -228,7 +228,7 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
     if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
     units.up_axis = tc.character.up[0] - 'x';
   }
-  return sim::Compile(clip.skeleton, units, tc.character, tc.physics, &clip.motion);
+  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion);
 }
 
 TrackResult Track(const model::Clip& clip, const YAML::Node& config, const TrackHooks& hooks) {

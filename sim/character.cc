@@ -94,6 +94,10 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
   c.friction = NonNegative(node["friction"], f, "character.friction");
   c.unit = ReadString(node["unit"], f, "character.unit");
   c.up = ReadString(node["up"], f, "character.up");
+  c.still_joints = ReadString(node["still_joints"], f, "character.still_joints");
+  if (c.still_joints != "auto" && c.still_joints != "rigid" && c.still_joints != "actuated") {
+    throw InputError(f, LineOf(node["still_joints"]), "expected character.still_joints auto, rigid or actuated, got '" + c.still_joints + "'");
+  }
   for (const auto& kv : node["roles"]) {
     const Role r = ReadRole(kv.first, f);
     const YAML::Node& v = kv.second;
@@ -135,6 +139,11 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
     c.joints.push_back(std::move(o));
   }
   return c;
+}
+
+CharacterConfig ForClip(CharacterConfig character, bool keyframed) {
+  if (character.still_joints == "auto") character.still_joints = keyframed ? "actuated" : "rigid";
+  return character;
 }
 
 }  // namespace charsim::sim

@@ -63,10 +63,21 @@ struct CharacterConfig {
   std::string up;               // "" = detect
   std::array<RoleParams, kNumRoles> roles{};
   std::vector<JointOverride> joints;
+  // Joints the motion never rotates (every frame within kStillAngle of the rest rotation):
+  // "rigid" compiles them without DoFs (as captured data's helper and mesh bones, which the
+  // capture never drives), "actuated" like any other; "auto" (resolved by ForClip): rigid for
+  // frame data, actuated for keyframed clips (where a joint without keys is still a joint).
+  std::string still_joints = "auto";
   std::string source = "character";  // for error messages
 
   const RoleParams& role(Role r) const { return roles[static_cast<int>(r)]; }
 };
+
+// Largest rotation (rad) of a joint the motion counts as never rotating (file precision).
+inline constexpr double kStillAngle = 1e-4;
+
+// `character` with still_joints "auto" resolved for a clip read from keyframes or from frames.
+CharacterConfig ForClip(CharacterConfig character, bool keyframed);
 
 // Reads and checks `node` (the merged `character` subtree). Throws InputError on a value out of
 // range: mass <= 0, strength <= 0, lower > upper, unknown role or DoF type.

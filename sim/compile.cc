@@ -461,6 +461,19 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       if (o.armature) armature = *o.armature;
     }
     if (joint.dof == 0 || !simulated[child] || child == c.sim_root_) type = DofType::kFixed;
+    if (type != DofType::kFixed && !dof_given && character.still_joints == "rigid" && has_frames) {
+      bool still = true;
+      for (const model::Posture& f : motion->frames) {
+        if (model::AngleBetween(f.joint_rotations[j], Eigen::Quaterniond::Identity()) > kStillAngle) {
+          still = false;
+          break;
+        }
+      }
+      if (still) {
+        type = DofType::kFixed;
+        d.still = true;
+      }
+    }
     if (joint.dof == 1 && type != DofType::kFixed) type = DofType::kHinge;
     d.type = type;
     d.order = joint.euler_order;
@@ -923,7 +936,7 @@ std::string Summary(const CompiledModel& c) {
         n = 0;
       } else {
         const JointDofs& d = c.joints()[s - 1];
-        dof = std::string(DofTypeName(d.type)) + (d.auto_ball ? "*" : "") + (d.widened ? "+" : "");
+        dof = std::string(DofTypeName(d.type)) + (d.auto_ball ? "*" : "") + (d.widened ? "+" : "") + (d.still ? "~" : "");
         n = d.count;
         for (int k = 0; k < d.count; ++k) {
           if (d.type == DofType::kBall) {
@@ -938,7 +951,8 @@ std::string Summary(const CompiledModel& c) {
     fmt::format_to(std::back_inserter(out), "{:<28} {:<10} {:>4} {:<8} {:>8.3f}  {:<7} {:>4}  {:<24} {}\n", sk.segments()[s].name, RoleName(info.role),
                    info.side > 0 ? "L" : info.side < 0 ? "R" : "-", info.shape, info.mass, dof, n, limits, strength);
   }
-  out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range)\n";
+  out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range;\n"
+         " ~ rigid: the motion never rotates it, character.still_joints)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m\n", c.total_mass(),
                  c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift());
   return out;

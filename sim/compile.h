@@ -53,6 +53,7 @@ struct JointDofs {
   std::array<double, 3> strength{0, 0, 0};  // N·m per DoF, as compiled (ctrlrange)
   std::array<double, 3> lower{0, 0, 0}, upper{0, 0, 0};  // rad per DoF (hinge3, hinge); ball: upper[0] = cone
   double damping = 0.0, armature = 0.0;
+  bool still = false;      // made rigid: the motion never rotates it (character.still_joints)
   bool auto_ball = false;  // hinge3 by default, made a ball because the motion nears gimbal lock
   bool widened = false;    // role-default limits widened to cover the motion's own range
 };

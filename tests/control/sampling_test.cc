@@ -75,6 +75,18 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   EXPECT_LE(rep["max_torque_ratio"].get<double>(), 1.0);
 }
 
+TEST(Sampling, TheLookAheadEndsWithTheClip) {
+  // A clip of exactly one window: there is nothing past its end to look ahead to, so each of the
+  // 12 rollouts (6 samples x 2 iterations) covers the window only (0.1 s = 120 physics steps),
+  // and the commit the window once more. A look-ahead past the end would add 12 x 120 steps.
+  const model::Clip clip = ShortWalk(0.1);
+  const TrackResult r = Track(clip, SmallSearch());
+  ASSERT_EQ(r.report["windows"].get<int>(), 1) << r.report.dump(2);
+  ASSERT_EQ(r.report["backtracks"].get<int>(), 0);
+  ASSERT_EQ(r.report["sim_steps"].get<long>(), 120);
+  EXPECT_EQ(r.report["rollout_steps"].get<long>(), 12L * 120 + 120);
+}
+
 TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
   const model::Clip clip = ShortWalk(0.4);
   YAML::Node config = SmallSearch();

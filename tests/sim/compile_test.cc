@@ -253,6 +253,62 @@ Frame Time: 0.1
   EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
 }
 
+TEST(Compile, JointsTheCaptureNeverRotatesAreRigidForFrameData) {
+  // LHipJoint never rotates (a helper bone, as CMU's); LeftUpLeg rotates by 0.00001 degrees only
+  // in the last frame (below file precision: still); LeftLeg moves.
+  const std::string bvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 90 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LHipJoint
+  {
+    OFFSET 10 0 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftUpLeg
+    {
+      OFFSET 0 -5 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftLeg
+      {
+        OFFSET 0 -40 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 -45 0
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 90 0 0 0 0 0 0 0 0 0 0 0 10 0
+1 90 0 0 5 0 0 0 0 0 0 0 0 20 0
+2 90 0 0 10 0 0 0 0 0 0.00001 0 0 30 0
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "still.bvh");
+  // auto: rigid for frame data.
+  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  EXPECT_EQ(c.joints()[0].type, DofType::kFixed);
+  EXPECT_TRUE(c.joints()[0].still);
+  EXPECT_EQ(c.joints()[1].type, DofType::kFixed);
+  EXPECT_NE(c.joints()[2].type, DofType::kFixed);
+  EXPECT_EQ(c.model()->nv, 6 + 3);
+  EXPECT_NE(Summary(c).find("fixed~"), std::string::npos);
+  for (const auto& f : clip.motion.frames) ExpectSameKinematics(c, f, 1e-6);
+  // The same joints are actuated when asked, for keyframed clips under auto, and when a
+  // character override names their DoF type.
+  for (const CharacterConfig& ch : {ForClip(DefaultCharacter("still_joints: actuated"), false), ForClip(DefaultCharacter(), true),
+                                    ForClip(DefaultCharacter("joints: {'L*': {dof: hinge3}}"), false)}) {
+    const CompiledModel a = Compile(clip.skeleton, clip.units, ch, DefaultPhysics(), &clip.motion);
+    EXPECT_EQ(a.model()->nv, 6 + 9);
+    EXPECT_FALSE(a.joints()[0].still);
+  }
+}
+
 TEST(Compile, MalformedCharacterConfigsAreReported) {
   const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   auto error_of = [&](const std::string& overlay) -> std::string {
