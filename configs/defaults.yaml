@@ -6,8 +6,9 @@
 seed: 0                     # seed of every random stream (the sampling tracker)
 
 sim:
-  timestep: 0.00083333333333333339  # s, physics step (1/1200 s, as DeepMimic; faster than 1/600 s
-                                    # here because the contact solver converges in fewer iterations)
+  timestep: 0.0016666666666666668   # s, physics step (1/600 s, the control rate: stable PD is
+                                    # unconditionally stable, and the sampling tracker runs 2x faster
+                                    # than at 1/1200 s with the same robustness)
   integrator: euler          # euler | implicit
   iterations: 30             # constraint solver iterations
   solver: newton             # newton | cg | pgs: MuJoCo's constraint solver

@@ -31,7 +31,7 @@ using MjDataPtr = std::unique_ptr<mjData, MjDataDeleter>;
 
 // Physics options written into the MJCF (`sim:` in defaults.yaml).
 struct PhysicsOptions {
-  double timestep = 1.0 / 1200.0;  // s
+  double timestep = 1.0 / 600.0;  // s
   std::string integrator = "euler";
   int iterations = 30;
   std::string solver = "newton";  // newton | cg | pgs (MuJoCo's constraint solvers)

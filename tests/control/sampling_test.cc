@@ -68,7 +68,7 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   EXPECT_TRUE(rep["replay_exact"].get<bool>()) << rep.dump(2);
   EXPECT_EQ(rep["samples_per_window"].get<int>(), 12);
   EXPECT_EQ(rep["windows"].get<int>(), 6);  // 0.6 s in 0.1 s windows
-  EXPECT_GT(rep["rollout_steps"].get<long>(), 12L * 6 * 0.2 * 1200 * 0.5);
+  EXPECT_GT(rep["rollout_steps"].get<long>(), 12L * 6 * 0.2 * 600 * 0.5);
   EXPECT_GE(rep["backtracks"].get<int>(), 0);
   EXPECT_GT(rep["cost_final"].get<double>(), 0.0);
   EXPECT_GT(rep["corrected_dofs"].get<int>(), 10);
@@ -77,14 +77,15 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
 
 TEST(Sampling, TheLookAheadEndsWithTheClip) {
   // A clip of exactly one window: there is nothing past its end to look ahead to, so each of the
-  // 12 rollouts (6 samples x 2 iterations) covers the window only (0.1 s = 120 physics steps),
-  // and the commit the window once more. A look-ahead past the end would add 12 x 120 steps.
+  // 12 rollouts (6 samples x 2 iterations) covers the window only (0.1 s = 60 physics steps at
+  // the default 1/600 s), and the commit the window once more. A look-ahead past the end would
+  // add 12 x 60 steps.
   const model::Clip clip = ShortWalk(0.1);
   const TrackResult r = Track(clip, SmallSearch());
   ASSERT_EQ(r.report["windows"].get<int>(), 1) << r.report.dump(2);
   ASSERT_EQ(r.report["backtracks"].get<int>(), 0);
-  ASSERT_EQ(r.report["sim_steps"].get<long>(), 120);
-  EXPECT_EQ(r.report["rollout_steps"].get<long>(), 12L * 120 + 120);
+  ASSERT_EQ(r.report["sim_steps"].get<long>(), 60);
+  EXPECT_EQ(r.report["rollout_steps"].get<long>(), 12L * 60 + 60);
 }
 
 TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {

@@ -76,8 +76,8 @@ TEST(Track, ReportHasEveryDocumentedKey) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
-  // 3 s at the default 1/1200 s step.
-  EXPECT_EQ(r.report["sim_steps"].get<long>(), 3600);
+  // 3 s at the default 1/600 s step.
+  EXPECT_EQ(r.report["sim_steps"].get<long>(), 1800);
   EXPECT_TRUE(r.report["fall_time_s"].is_null());
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
 }
