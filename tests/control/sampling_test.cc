@@ -73,6 +73,10 @@ TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   EXPECT_GT(rep["cost_final"].get<double>(), 0.0);
   EXPECT_GT(rep["corrected_dofs"].get<int>(), 10);
   EXPECT_LE(rep["max_torque_ratio"].get<double>(), 1.0);
+  // Rollouts apply the tracker's own fall test at every step, so a run whose committed windows
+  // never fell in the search cannot fall when replayed.
+  EXPECT_EQ(rep["failed_windows"].get<int>(), 0);
+  EXPECT_TRUE(rep["success"].get<bool>());
 }
 
 TEST(Sampling, TheLookAheadEndsWithTheClip) {
