@@ -114,7 +114,7 @@ Replay& GetReplay(bool assisted) {
     if (assisted) SetConfigValue(r->config, "control.assist.enabled=true");
     control::Track(r->clip, r->config, {.log = &r->log});
     const control::TrackConfig tc = control::ReadTrackConfig(r->config);
-    r->compiled = sim::Compile(r->clip.skeleton, r->clip.units, tc.character, tc.physics, &r->clip.motion);
+    r->compiled = control::CompileForTrack(r->clip, tc);  // the model Track itself simulates
   }
   return *r;
 }

@@ -6,9 +6,9 @@
 seed: 0                     # seed of every random stream (the sampling tracker)
 
 sim:
-  timestep: 0.0016666666666666668   # s, physics step (1/600 s, the control rate: stable PD is
-                                    # unconditionally stable, and the sampling tracker runs 2x faster
-                                    # than at 1/1200 s with the same robustness)
+  timestep: auto             # s, physics step; auto: 1/600 s (the control rate) for the sampling tracker,
+                             #   2x faster than 1/1200 s at the same robustness; 1/1200 s (as DeepMimic)
+                             #   for the others, whose stable PD factorization then runs every other step
   integrator: euler          # euler | implicit
   iterations: 30             # constraint solver iterations
   solver: newton             # newton | cg | pgs: MuJoCo's constraint solver

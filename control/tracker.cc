@@ -73,10 +73,10 @@ nlohmann::ordered_json YamlToJson(const YAML::Node& node) {
 TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source) {
   const std::string& f = source;
   TrackConfig c;
-  c.physics = sim::ReadPhysicsOptions(config["sim"], f);
-  c.character = sim::ReadCharacterConfig(config["character"], f);
   const YAML::Node ctl = config["control"];
   const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
+  c.physics = sim::ReadPhysicsOptions(config["sim"], f, tracker == "sampling");
+  c.character = sim::ReadCharacterConfig(config["character"], f);
   if (tracker == "pd") c.tracker = TrackerKind::kPd;
   else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;
   else if (tracker == "id") c.tracker = TrackerKind::kInverseDynamics;
@@ -487,6 +487,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   }
   r["sim_steps"] = steps_done;
   r["control_dt_s"] = control_dt;
+  r["timestep_s"] = m->opt.timestep;
   r["body_mass_kg"] = compiled.total_mass();
   r["actuators"] = nu;
   r["wall_s"] = wall;

@@ -224,9 +224,17 @@ double LowestContactPoint(const mjModel* m, const mjData* d) {
   return lowest;
 }
 
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f) {
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, bool sampling) {
   PhysicsOptions p;
-  p.timestep = ReadDouble(n["timestep"], f, "sim.timestep");
+  if (n["timestep"] && n["timestep"].IsScalar() && n["timestep"].Scalar() == "auto") {
+    p.timestep = sampling ? kAutoTimestepSampling : kAutoTimestep;
+  } else {
+    try {
+      p.timestep = n["timestep"].as<double>();
+    } catch (const YAML::Exception&) {
+      throw InputError(f, LineOf(n["timestep"]), "expected a number or auto for sim.timestep, got '" + (n["timestep"].IsScalar() ? n["timestep"].Scalar() : std::string("a list or map")) + "'");
+    }
+  }
   if (!(p.timestep > 0 && p.timestep <= 0.05)) throw InputError(f, LineOf(n["timestep"]), fmt::format("expected sim.timestep in (0, 0.05] s, got {}", p.timestep));
   p.integrator = ReadString(n["integrator"], f, "sim.integrator");
   if (p.integrator != "euler" && p.integrator != "implicit") {

@@ -30,8 +30,10 @@ using MjModelPtr = std::unique_ptr<mjModel, MjModelDeleter>;
 using MjDataPtr = std::unique_ptr<mjData, MjDataDeleter>;
 
 // Physics options written into the MJCF (`sim:` in defaults.yaml).
+// sim.timestep "auto" (see ReadPhysicsOptions).
+inline constexpr double kAutoTimestep = 1.0 / 1200.0, kAutoTimestepSampling = 1.0 / 600.0;
 struct PhysicsOptions {
-  double timestep = 1.0 / 600.0;  // s
+  double timestep = kAutoTimestep;  // s
   std::string integrator = "euler";
   int iterations = 30;
   std::string solver = "newton";  // newton | cg | pgs (MuJoCo's constraint solvers)
@@ -39,7 +41,10 @@ struct PhysicsOptions {
   double gravity = -9.81;  // m/s² along world Z
   bool ground = true;
 };
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config");
+// sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
+// half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
+// each control step then costs a physics step in two, not in one).
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config", bool sampling = false);
 
 // How one skeleton joint is simulated.
 struct JointDofs {

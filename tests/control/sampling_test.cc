@@ -88,6 +88,7 @@ TEST(Sampling, TheLookAheadEndsWithTheClip) {
   const TrackResult r = Track(clip, SmallSearch());
   ASSERT_EQ(r.report["windows"].get<int>(), 1) << r.report.dump(2);
   ASSERT_EQ(r.report["backtracks"].get<int>(), 0);
+  ASSERT_EQ(r.report["timestep_s"].get<double>(), 1.0 / 600);  // sim.timestep auto, sampling
   ASSERT_EQ(r.report["sim_steps"].get<long>(), 60);
   EXPECT_EQ(r.report["rollout_steps"].get<long>(), 12L * 60 + 60);
 }

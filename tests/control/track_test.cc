@@ -76,8 +76,9 @@ TEST(Track, ReportHasEveryDocumentedKey) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
-  // 3 s at the default 1/600 s step.
-  EXPECT_EQ(r.report["sim_steps"].get<long>(), 1800);
+  // 3 s at the default (auto) 1/1200 s step of the stable PD tracker.
+  EXPECT_EQ(r.report["sim_steps"].get<long>(), 3600);
+  EXPECT_EQ(r.report["timestep_s"].get<double>(), 1.0 / 1200);
   EXPECT_TRUE(r.report["fall_time_s"].is_null());
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
 }
