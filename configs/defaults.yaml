@@ -69,6 +69,8 @@ control:
     cv: 0.3                  # m per m/s of COM velocity error (about sqrt(height / g): a capture point)
     max_shift: 0.25          # m, cap of the foot displacement
     max_angle: 0.5           # rad, cap per hip DoF
+    stance: height           # the reference's stance feet: height (within 3 cm of the ground) | held (within
+                             #   2 cm of the foot's own lowest height over +-0.25 s: hovering mocap feet count)
   id:                        # control.tracker: id, and the sampling tracker's base `id`: desired
                              #   accelerations a_ref - omega² e - 2 zeta omega ė, realised by joint
                              #   torques and ground forces inside friction pyramids (one small QP per step)

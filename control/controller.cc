@@ -384,7 +384,7 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   int stance = -1, n_stance = 0;
   for (size_t i = 0; i < legs_.size(); ++i) {
     bool held = false;
-    for (int g : legs_[i].foot_geoms) held = held || ref.geom_low[g] <= kHoldHeight;
+    for (int g : legs_[i].foot_geoms) held = held || (bc.stance_held ? ref.geom_held[g] != 0 : ref.geom_low[g] <= kHoldHeight);
     if (held) {
       stance = static_cast<int>(i);
       ++n_stance;

@@ -93,7 +93,9 @@ inline TrackConfig IdVariant(const TrackConfig& tc) {
 }
 
 // Whether the reference stream must carry what the id law needs (the id law may run).
-inline bool NeedsIdReference(const TrackConfig& tc) { return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed); }
+inline bool NeedsIdReference(const TrackConfig& tc) {
+  return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed) || (tc.balance.enabled && tc.balance.stance_held);
+}
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;
