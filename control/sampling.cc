@@ -319,7 +319,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const long k_commit = std::min(k0 + s.window_steps, s.n_control);
     // The look-ahead ends with the clip: past its end there is no reference to follow (a held
     // last frame of a run or a jump would count the landing foot as a fall).
-    const long k_end = std::min(k0 + s.window_steps + s.lookahead_steps, std::max(k_commit, s.n_control));
+    const long k_end = std::min(k0 + s.window_steps + s.lookahead_steps, s.n_control);
     const std::vector<double>& prev = w > 0 ? knots[w - 1] : zeros;
     const double boost = std::pow(2.0, attempts[w]);
     std::vector<double> mean = prev, sd(dims);
