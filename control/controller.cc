@@ -184,6 +184,19 @@ void SimState::Load(const mjModel* m, mjData* d) const {
   std::copy(warnings.begin(), warnings.end(), d->warning);
 }
 
+bool TouchesGroundWhileReferenceHigh(const mjData* d, const RefStep& ref, int ground_geom, double contact_height) {
+  for (int c = 0; c < d->ncon; ++c) {
+    const mjContact& con = d->contact[c];
+    const int other = con.geom1 == ground_geom ? con.geom2 : con.geom2 == ground_geom ? con.geom1 : -1;
+    if (other >= 0 && ref.geom_low[other] > contact_height) return true;
+  }
+  return false;
+}
+
+bool RootDrifted(const mjData* d, const RefStep& ref, double drift) {
+  return (Vector3d(d->qpos[0], d->qpos[1], d->qpos[2]) - Vector3d(ref.q[0], ref.q[1], ref.q[2])).norm() > drift;
+}
+
 void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
   std::copy(ref.q.begin(), ref.q.end(), d->qpos);
   std::copy(ref.v.begin(), ref.v.end(), d->qvel);

@@ -100,6 +100,13 @@ inline bool NeedsIdReference(const TrackConfig& tc) {
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;
 
+// The fall test of DESIGN.md (fall.contact_height, fall.root_drift), one definition for Track
+// and the sampling search's rollouts: a segment in contact with `ground_geom` (the contacts of
+// the last mj_step1) while its reference is higher than `contact_height`,
+bool TouchesGroundWhileReferenceHigh(const mjData* d, const RefStep& ref, int ground_geom, double contact_height);
+// or the root farther than `drift` from the reference root.
+bool RootDrifted(const mjData* d, const RefStep& ref, double drift);
+
 // The initial state: the reference's first control step, velocities from it, lowered onto the
 // ground when it hovers less than kStartDropMax above it, mj_forward.
 void InitialState(const mjModel* m, const RefStep& ref, mjData* d);

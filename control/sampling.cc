@@ -113,21 +113,19 @@ struct Search {
         for (int j = 0; j < dims; ++j) w.correction[j] = RampCorrection(prev[j], next[j], frac);
         ctl.Apply(d, ref, w.correction.data(), nullptr);
         if (score) {
-          // Scored every kGeometryEvery-th step; the fall test at every step.
-          double c = 0;
-          if (k % kGeometryEvery == 0) {
-            c = StepCost(w, ref, w.have_prev, fell);
-            w.have_prev = true;
-          } else {
-            *fell = Fallen(d, ref);
-          }
+          // The fall test at every step (as Track's), the cost every kGeometryEvery-th: a touch
+          // shorter than the scoring interval went unseen and the committed motion fell.
+          *fell = RootDrifted(d, ref, tc.fall_root_drift) || TouchesGroundWhileReferenceHigh(d, ref, ground, tc.fall_contact_height);
           if (*fell) {
             cost += kFallPenalty * (1.0 + static_cast<double>(penalty_end - k) / kGeometryEvery);
             mj_step2(m, d);
             *steps += i - i_begin + 1;
             return cost;
           }
-          cost += c;
+          if (k % kGeometryEvery == 0) {
+            cost += StepCost(w, ref, w.have_prev);
+            w.have_prev = true;
+          }
         }
       }
       mj_step2(m, d);
@@ -141,23 +139,8 @@ struct Search {
     return cost;
   }
 
-  // The tracker's own fall test (Track applies it to every step): a segment touching the ground
-  // while its reference is higher than fall.contact_height, or the root too far from the
-  // reference's. Cheap, so rollouts apply it at every control step, not only at scored ones (a
-  // touch shorter than the scoring interval went unseen and the committed motion fell).
-  bool Fallen(const mjData* d, const RefStep& ref) const {
-    const Vector3d root(d->qpos), ref_root(ref.q.data());
-    if ((root - ref_root).norm() > tc.fall_root_drift) return true;
-    for (int c = 0; c < d->ncon; ++c) {
-      const mjContact& con = d->contact[c];
-      const int other = con.geom1 == ground ? con.geom2 : con.geom2 == ground ? con.geom1 : -1;
-      if (other >= 0 && ref.geom_low[other] > tc.fall_contact_height) return true;
-    }
-    return false;
-  }
-
   // The cost of the state in w.data (after mj_step1 and the controller) against `ref`.
-  double StepCost(Worker& w, const RefStep& ref, bool have_prev, bool* fell) const {
+  double StepCost(Worker& w, const RefStep& ref, bool have_prev) const {
     const mjData* d = w.data.get();
     const Eigen::VectorXd& perr = w.active->position_error();
     double pose = 0;
@@ -174,7 +157,6 @@ struct Search {
     pose /= std::max(1, m->nu);
     const Vector3d root(d->qpos), ref_root(ref.q.data());
     const double root_err = (root - ref_root).squaredNorm();
-    if (Fallen(d, ref)) *fell = true;
     const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
     const double rot = q.angularDistance(qr);
     const Vector3d com(d->subtree_com);

@@ -379,8 +379,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
         log->ctrl.insert(log->ctrl.end(), d->ctrl, d->ctrl + nu);
         log->root_force.insert(log->root_force.end(), d->qfrc_applied, d->qfrc_applied + 6);
       }
-      const Vector3d p(d->qpos[0], d->qpos[1], d->qpos[2]), pr(ref->q[0], ref->q[1], ref->q[2]);
-      if (!fell && (p - pr).norm() > tc.fall_root_drift) {
+      if (!fell && internal::RootDrifted(d, *ref, tc.fall_root_drift)) {
         fell = true;
         fall_time = t;
       }
@@ -401,7 +400,11 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
       diverged_time = d->time;
       break;
     }
-    // Contacts with the ground: falls, penetration, foot skate.
+    if (!fell && internal::TouchesGroundWhileReferenceHigh(d, *ref, ground_geom, tc.fall_contact_height)) {
+      fell = true;
+      fall_time = d->time;
+    }
+    // Contacts with the ground: penetration, foot skate.
     for (int ci = 0; ci < d->ncon; ++ci) {
       const mjContact& con = d->contact[ci];
       int other = -1;
@@ -410,10 +413,6 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
       if (other < 0) continue;
       max_penetration = std::max(max_penetration, -con.dist);
       const int body = m->geom_bodyid[other];
-      if (!fell && ref->geom_low[other] > tc.fall_contact_height) {
-        fell = true;
-        fall_time = d->time;
-      }
       if (is_foot[body]) {
         const Vector3d pos(d->xpos + 3 * body);
         skate_travel += (pos - prev_body_pos[body]).head<2>().norm();
