@@ -25,7 +25,11 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
       m_(compiled.model()),
       t0_(t0),
       control_dt_(control_dt),
-      fd_h_(std::min(clip.motion.frame_time, 1.0 / 120.0)),
+      // Frame data: the grid on the frames, so that each velocity is a frame interval's own slope
+      // and the interpolated velocity is continuous (a finer grid over linearly interpolated
+      // frames gives a step at every frame: 1.7 m/s for a swing foot at 30 Hz). Keyframes are
+      // splines: 1/120 s.
+      fd_h_(clip.keyframes ? std::min(clip.motion.frame_time, 1.0 / 120.0) : clip.motion.frame_time),
       for_id_law_(for_id_law),
       ref_data_(mj_makeData(compiled.model())) {
   step_.q.resize(m_->nq);

@@ -157,6 +157,44 @@ TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
   EXPECT_GT(searched_fall, plain_fall + 0.2) << searched.report.dump(2);
 }
 
+TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
+  // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
+  // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
+  // (by about acceleration x frame interval); on the frames' own grid it changes by about
+  // acceleration x control step at any frame rate.
+  const model::Clip walk = ShortWalk(0.1);
+  auto frames_at = [&](double rate) {
+    model::Clip c = walk;
+    c.motion.frame_time = 1.0 / rate;
+    c.motion.frames.clear();
+    for (int k = 0; k <= static_cast<int>(1.2 * rate); ++k) {
+      model::Posture p = walk.motion.frames.front();
+      const double angle = 0.5 * std::sin(2 * M_PI * k / rate);
+      for (auto& q : p.joint_rotations) q = Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()));
+      c.motion.frames.push_back(p);
+    }
+    return c;
+  };
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  auto max_step = [&](const model::Clip& clip) {
+    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+    const int nv = compiled.model()->nv;
+    internal::ReferenceStream stream(clip, compiled, 0.0, 1.0 / 600);
+    std::vector<double> prev = stream.Next(0).v;
+    double worst = 0;
+    for (long k = 1; k < 600; ++k) {
+      const std::vector<double>& v = stream.Next(k).v;
+      for (int i = 6; i < nv; ++i) worst = std::max(worst, std::abs(v[i] - prev[i]));
+      prev = v;
+    }
+    return worst;
+  };
+  const double fine = max_step(frames_at(120)), coarse = max_step(frames_at(30));
+  const double expected = 0.5 * 4 * M_PI * M_PI / 600;  // peak acceleration x control step
+  EXPECT_NEAR(fine, expected, 0.3 * expected);
+  EXPECT_LT(coarse, 1.5 * fine) << "120 Hz: " << fine << " rad/s per step, 30 Hz: " << coarse;
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
