@@ -108,6 +108,8 @@ control:
                              #   look-ahead; the rest are dropped (at least `elites` go on)
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
+    survivors: 1             # the best samples kept as the next window's start states (SAMCON's saved
+                             #   samples); the samples are shared among them, each searched on its own
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,
        finger: 0, thigh: 0.15, shin: 0.15, foot: 0.15, toe: 0, other: 0}

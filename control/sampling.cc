@@ -265,35 +265,49 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   out.samples_per_window = sc.samples * sc.iterations;
   const long n_windows = (s.n_control + s.window_steps - 1) / s.window_steps;
 
-  // Window start states (index w: the state before window w), kept for backtracking.
-  std::vector<std::optional<SimState>> starts(1);
+  // The search's tree, a layer per window boundary: layers[w] holds the survivors before window
+  // w (layers[0]: the initial state), at most `survivors` of them, best first. A survivor keeps
+  // the state it reached while its start state may still be backtracked to.
+  struct Node {
+    long parent = -1;          // its start: an index into the previous layer
+    std::vector<double> knot;  // the correction its window ramped to (the next window's `prev`)
+    char law = 0;              // mixed base: 1 when it ran the id law
+    double cost = 0;           // its sample's cost (window and look-ahead)
+    bool failed = false;       // its sample fell (committed only when nothing else was left)
+    std::optional<SimState> state;
+  };
+  std::vector<std::vector<Node>> layers(1, std::vector<Node>(1));
   {
     sim::MjDataPtr d0(mj_makeData(m));
     InitialState(m, initial, d0.get());
-    starts[0].emplace();
-    starts[0]->Save(m, d0.get());
+    layers[0][0].knot.assign(dims, 0.0);
+    layers[0][0].state.emplace();
+    layers[0][0].state->Save(m, d0.get());
   }
-  std::vector<std::vector<double>> knots;
-  std::vector<char> laws;
-  std::vector<double> window_cost;
   std::vector<int> attempts(n_windows, 0);
-  std::vector<char> window_failed;
   int backtracks_left = sc.max_backtracks;
-  const std::vector<double> zeros(dims, 0.0);
+  const int survivors = std::max(1, sc.survivors);
 
   struct Candidate {
     std::vector<double> c;
     double cost = 0;
     bool fell = false;
     bool id = false;  // mixed base: this sample runs the id law
+    int node = 0;     // the survivor it starts from
     // Screening: the state at the window's end and the scoring's memory, to continue from.
     SimState mid;
     Vector3d prev_com, prev_ref_com;
   };
-  // Screening (screen < 1): every sample is rolled out over the window; only the best `keep`
-  // continue through the look-ahead, the rest leave the race.
-  const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? sc.samples : std::max(sc.elites, static_cast<int>(std::ceil(sc.screen * sc.samples)));
-  std::vector<Candidate> cand(sc.samples);
+  auto parallel = [&](const std::function<void(int)>& f) {
+    if (threads == 1) {
+      f(0);
+    } else {
+      std::vector<std::thread> pool;
+      for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
+      for (auto& th : pool) th.join();
+    }
+  };
+  std::vector<Candidate> cand;
   long w = 0;
   while (w < n_windows) {
     ++out.window_searches;
@@ -302,24 +316,40 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     // The look-ahead ends with the clip: past its end there is no reference to follow (a held
     // last frame of a run or a jump would count the landing foot as a fall).
     const long k_end = std::min(k0 + s.window_steps + s.lookahead_steps, s.n_control);
-    const std::vector<double>& prev = w > 0 ? knots[w - 1] : zeros;
-    const double boost = std::pow(2.0, attempts[w]);
-    std::vector<double> mean = prev, sd(dims);
-    for (int j = 0; j < dims; ++j) sd[j] = s.sigma[j] * boost;
-    Candidate best;
-    best.cost = std::numeric_limits<double>::infinity();
+    const std::vector<Node>& nodes = layers[w];
+    const int n_nodes = static_cast<int>(nodes.size());
+    // Each survivor gets an equal share of the samples and its own cross-entropy search.
+    const int per = std::max(1, sc.samples / n_nodes);
+    const int total = per * n_nodes;
+    // Screening (screen < 1): every sample is rolled out over the window; only the best `keep`
+    // of each survivor's continue through the look-ahead, the rest leave the race.
+    const int ne = std::max(1, std::min(sc.elites, per));
+    const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? per : std::min(per, std::max(ne, static_cast<int>(std::ceil(sc.screen * per))));
+    // An earlier window may be backed over more often than 3 times (a later window's backtracks
+    // reach it too): its spread still doubles at most 3 times.
+    const double boost = std::pow(2.0, std::min(attempts[w], 3));
+    std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(dims));
+    for (int n = 0; n < n_nodes; ++n) {
+      mean[n] = nodes[n].knot;
+      for (int j = 0; j < dims; ++j) sd[n][j] = s.sigma[j] * boost;
+    }
+    cand.resize(total);
+    std::vector<Candidate> pool;  // every sample of every iteration, in order (without states)
+    pool.reserve(static_cast<size_t>(total) * sc.iterations);
     for (int it = 0; it < sc.iterations; ++it) {
-      for (int j = 0; j < sc.samples; ++j) {
+      for (int j = 0; j < total; ++j) {
+        const int n = j / per, local = j % per;
         Normal normal(StreamSeed(tc.seed, w, attempts[w], it, j));
         cand[j].c.resize(dims);
-        cand[j].id = sc.base_mixed ? j % 2 == 0 : sc.base_id;
+        cand[j].node = n;
+        cand[j].id = sc.base_mixed ? local % 2 == 0 : sc.base_id;
         for (int q = 0; q < dims; ++q) {
           const double limit = 3 * s.sigma[q] * boost;
           // The first iteration's first two samples: the previous choice held, and halved.
           double value = 0;
-          if (it == 0 && j == 0) value = mean[q];
-          else if (it == 0 && j == 1) value = 0.5 * mean[q];
-          else value = mean[q] + (cand[j].id && sc.base_mixed ? sc.id_spread : 1.0) * sd[q] * normal();
+          if (it == 0 && local == 0) value = mean[n][q];
+          else if (it == 0 && local == 1) value = 0.5 * mean[n][q];
+          else value = mean[n][q] + (cand[j].id && sc.base_mixed ? sc.id_spread : 1.0) * sd[n][q] * normal();
           cand[j].c[q] = std::clamp(value, -limit, limit);
         }
       }
@@ -328,41 +358,35 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       // its sample's own slot and depends on nothing of the worker's (each rollout loads its
       // start state), so which worker ran a sample does not change a bit.
       std::vector<long> steps(threads, 0);
-      const long k_screen = keep < sc.samples ? std::min(k0 + s.window_steps, k_end) : k_end;
+      const long k_screen = keep < per ? std::min(k0 + s.window_steps, k_end) : k_end;
       std::atomic<int> next_sample{0};
-      auto run = [&](int t) {
-        for (int j = next_sample++; j < sc.samples; j = next_sample++) {
+      parallel([&](int t) {
+        for (int j = next_sample++; j < total; j = next_sample++) {
           Worker& wk = workers[t];
-          starts[w]->Load(m, wk.data.get());
+          const Node& node = nodes[cand[j].node];
+          node.state->Load(m, wk.data.get());
           wk.have_prev = false;
-          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], k_end, cand[j].id);
+          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), node.knot, cand[j].c, true, &cand[j].fell, &steps[t], k_end,
+                                   cand[j].id);
           if (k_screen < k_end && !cand[j].fell) {
             cand[j].mid.Save(m, wk.data.get());
             cand[j].prev_com = wk.prev_com;
             cand[j].prev_ref_com = wk.prev_ref_com;
           }
         }
-      };
-      auto parallel = [&](const std::function<void(int)>& f) {
-        if (threads == 1) {
-          f(0);
-        } else {
-          std::vector<std::thread> pool;
-          for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
-          for (auto& th : pool) th.join();
-        }
-      };
-      parallel(run);
+      });
       if (k_screen < k_end) {
-        // The best `keep` by their window cost (ties by index) go on; the rest are out.
-        std::vector<int> first(sc.samples);
-        std::iota(first.begin(), first.end(), 0);
-        std::stable_sort(first.begin(), first.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+        // Per survivor, the best `keep` by their window cost (ties by index) go on; the rest are out.
         std::vector<int> go;
-        for (int r = 0; r < sc.samples; ++r) {
-          const int j = first[r];
-          if (r < keep && !cand[j].fell) go.push_back(j);
-          else if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
+        for (int n = 0; n < n_nodes; ++n) {
+          std::vector<int> first(per);
+          std::iota(first.begin(), first.end(), n * per);
+          std::stable_sort(first.begin(), first.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+          for (int r = 0; r < per; ++r) {
+            const int j = first[r];
+            if (r < keep && !cand[j].fell) go.push_back(j);
+            else if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
+          }
         }
         std::atomic<size_t> next_go{0};
         parallel([&](int t) {
@@ -373,79 +397,120 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
             wk.prev_com = cand[j].prev_com;
             wk.prev_ref_com = cand[j].prev_ref_com;
             wk.have_prev = true;
-            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), prev, cand[j].c, true, &cand[j].fell, &steps[t], 0, cand[j].id);
+            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), nodes[cand[j].node].knot, cand[j].c, true, &cand[j].fell,
+                                      &steps[t], 0, cand[j].id);
           }
         });
       }
       for (long n : steps) out.rollout_steps += n;
-      // Fixed-order reduction: by cost, ties by sample index.
-      std::vector<int> order(sc.samples);
-      std::iota(order.begin(), order.end(), 0);
-      std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
-      if (cand[order[0]].cost < best.cost) best = cand[order[0]];
-      const int ne = std::max(1, std::min(sc.elites, sc.samples));
-      for (int q = 0; q < dims; ++q) {
-        double mu = 0, var = 0;
-        for (int e = 0; e < ne; ++e) mu += cand[order[e]].c[q];
-        mu /= ne;
-        for (int e = 0; e < ne; ++e) var += (cand[order[e]].c[q] - mu) * (cand[order[e]].c[q] - mu);
-        mean[q] = mu;
-        sd[q] = std::max(0.3 * s.sigma[q], std::sqrt(var / ne));
+      for (const Candidate& c : cand) {
+        pool.emplace_back();
+        Candidate& p = pool.back();
+        p.c = c.c;
+        p.cost = c.cost;
+        p.fell = c.fell;
+        p.id = c.id;
+        p.node = c.node;
+      }
+      // Per survivor, the elites' mean and spread seed the next iteration (fixed-order
+      // reduction: by cost, ties by sample index).
+      for (int n = 0; n < n_nodes; ++n) {
+        std::vector<int> order(per);
+        std::iota(order.begin(), order.end(), n * per);
+        std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+        for (int q = 0; q < dims; ++q) {
+          double mu = 0, var = 0;
+          for (int e = 0; e < ne; ++e) mu += cand[order[e]].c[q];
+          mu /= ne;
+          for (int e = 0; e < ne; ++e) var += (cand[order[e]].c[q] - mu) * (cand[order[e]].c[q] - mu);
+          mean[n][q] = mu;
+          sd[n][q] = std::max(0.3 * s.sigma[q], std::sqrt(var / ne));
+        }
       }
     }
+    // The samples by cost (ties: earlier iteration, lower index).
+    std::vector<int> ranked(pool.size());
+    std::iota(ranked.begin(), ranked.end(), 0);
+    std::stable_sort(ranked.begin(), ranked.end(), [&](int a, int b) { return pool[a].cost < pool[b].cost; });
+    const bool all_fell = pool[ranked[0]].fell;
     // Every sample fell: back up a few windows (as far as kept start states reach) and search
     // them again with wider sampling.
     long back = std::min<long>(sc.backtrack_windows, w);
-    while (back > 0 && !starts[w - back]) --back;
-    if (best.fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
+    while (back > 0 && !layers[w - back][0].state) --back;
+    if (all_fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
       --backtracks_left;
       ++out.backtracks;
       for (long b = w - back; b <= w; ++b) ++attempts[b];
       w -= back;
-      knots.resize(w);
-      laws.resize(w);
-      window_cost.resize(w);
-      window_failed.resize(w);
-      starts.resize(w + 1);
+      layers.resize(w + 1);
       continue;
     }
-    // Commit: the window again with the best correction, to the next start state (the same
-    // bits as the rollout's first part).
-    Worker& w0 = workers[0];
-    starts[w]->Load(m, w0.data.get());
-    bool fell_commit = false;
-    long commit_steps = 0;
-    w0.have_prev = false;
-    s.Rollout(w0, k0, k0, k_commit, n_steps, prev, best.c, false, &fell_commit, &commit_steps, 0, best.id);
-    out.rollout_steps += commit_steps;
-    knots.push_back(best.c);
-    laws.push_back(best.id ? 1 : 0);
-    window_cost.push_back(best.cost);
-    window_failed.push_back(best.fell ? 1 : 0);
-    starts.emplace_back(std::in_place);
-    starts.back()->Save(m, w0.data.get());
+    // The next survivors: the best samples that did not fall (the best one if all did).
+    std::vector<int> chosen;
+    for (int r : ranked) {
+      if (static_cast<int>(chosen.size()) == survivors) break;
+      if (!pool[r].fell) chosen.push_back(r);
+    }
+    if (chosen.empty()) chosen.push_back(ranked[0]);
+    // Commit: each survivor's window again with its correction, to its state at the window's
+    // end (the same bits as the rollout's first part).
+    std::vector<Node> next(chosen.size());
+    std::vector<long> commit_steps(threads, 0);
+    std::atomic<size_t> next_commit{0};
+    parallel([&](int t) {
+      for (size_t i = next_commit++; i < chosen.size(); i = next_commit++) {
+        const Candidate& c = pool[chosen[i]];
+        Worker& wk = workers[t];
+        nodes[c.node].state->Load(m, wk.data.get());
+        bool fell_commit = false;
+        wk.have_prev = false;
+        s.Rollout(wk, k0, k0, k_commit, n_steps, nodes[c.node].knot, c.c, false, &fell_commit, &commit_steps[t], 0, c.id);
+        Node& nd = next[i];
+        nd.parent = c.node;
+        nd.knot = c.c;
+        nd.law = c.id ? 1 : 0;
+        nd.cost = c.cost;
+        nd.failed = c.fell;
+        nd.state.emplace();
+        nd.state->Save(m, wk.data.get());
+      }
+    });
+    for (long n : commit_steps) out.rollout_steps += n;
+    layers.push_back(std::move(next));
     ++w;
-    // Keep only the start states a backtrack can reach.
-    for (long b = 0; b + sc.backtrack_windows + 1 < static_cast<long>(starts.size()); ++b) {
-      if (starts[b]) starts[b].reset();
+    // Keep only the states a backtrack can reach.
+    for (long b = 0; b + sc.backtrack_windows + 1 < static_cast<long>(layers.size()); ++b) {
+      for (Node& nd : layers[b]) nd.state.reset();
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
     const double done_s = k_commit * control_dt;
     if (hooks.progress) hooks.progress(done_s, s.n_control * control_dt);
     if (hooks.status) {
+      const Node& best = layers.back()[0];
       const double rate = wall > 0 ? done_s / wall : 0.0;
       const double eta = rate > 0 ? (s.n_control * control_dt - done_s) / rate : 0.0;
       hooks.status(fmt::format("sampling: window {}/{}  best cost {:.3g}{}  backtracks {}  {:.2f} clip-s per wall-s  ETA {:.0f} s", w, n_windows,
-                               best.cost, best.fell ? " (fell)" : "", out.backtracks, rate, eta));
+                               best.cost, best.failed ? " (fell)" : "", out.backtracks, rate, eta));
     }
+  }
+  // The committed run: the best last survivor's line of ancestors.
+  std::vector<std::vector<double>> knots(n_windows);
+  std::vector<char> laws(n_windows);
+  std::vector<double> window_cost(n_windows);
+  for (long v = n_windows, idx = 0; v > 0; --v) {
+    const Node& nd = layers[v][idx];
+    knots[v - 1] = nd.knot;
+    laws[v - 1] = nd.law;
+    window_cost[v - 1] = nd.cost;
+    out.failed_windows += nd.failed ? 1 : 0;
+    idx = nd.parent;
   }
   out.plan.knots = std::move(knots);
   if (sc.base_mixed) out.plan.id = std::move(laws);
   out.windows = static_cast<int>(n_windows);
-  out.failed_windows = static_cast<int>(std::count(window_failed.begin(), window_failed.end(), 1));
   const double scored_per_window = std::max(1.0, static_cast<double>(s.window_steps + s.lookahead_steps) / kGeometryEvery);
   out.cost_final = window_cost.empty() ? 0.0 : std::accumulate(window_cost.begin(), window_cost.end(), 0.0) / (window_cost.size() * scored_per_window);
-  const SimState& last = *starts.back();
+  const SimState& last = *layers.back()[0].state;
   out.qpos_end.assign(last.v.begin(), last.v.begin() + m->nq);
   out.qvel_end.assign(last.v.begin() + m->nq, last.v.begin() + m->nq + m->nv);
   return out;

@@ -176,6 +176,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (!(sc.screen > 0 && sc.screen <= 1)) throw InputError(f, LineOf(sn["screen"]), fmt::format("expected control.sampling.screen in (0, 1], got {}", sc.screen));
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
+  sc.survivors = whole("survivors", 1, 1000);
+  if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());
     if (!role) throw InputError(f, LineOf(kv.first), "unknown role '" + kv.first.Scalar() + "' in control.sampling.sigma");
@@ -474,6 +476,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
+    r["survivors"] = tc.sampling.survivors;
     r["windows"] = sampling->windows;
     r["window_searches"] = sampling->window_searches;
     r["backtracks"] = sampling->backtracks;

@@ -157,6 +157,25 @@ TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
   EXPECT_GT(searched_fall, plain_fall + 0.2) << searched.report.dump(2);
 }
 
+TEST(Sampling, SurvivorsAreDeterministicAndReplayTheirLineExactly) {
+  // Three survivors share the 6 samples (2 each); the committed run is the best last survivor's
+  // line of ancestors, which the replay must reproduce bit for bit, with any thread count.
+  const model::Clip clip = ShortWalk(0.5);
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "control.sampling.survivors=3");
+  const TrackHooks one = Threads(1), two = Threads(2);
+  const TrackResult a = Track(clip, config, one);
+  const TrackResult b = Track(clip, config, two);
+  EXPECT_EQ(Bvh(clip, a), Bvh(clip, b));
+  for (const char* key : {"mpjpe_m", "cost_final", "rollout_steps", "backtracks"}) EXPECT_EQ(a.report[key], b.report[key]) << key;
+  EXPECT_TRUE(a.report["replay_exact"].get<bool>()) << a.report.dump(2);
+  EXPECT_EQ(a.report["assist_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_EQ(a.report["survivors"].get<int>(), 3);
+  // Another search than the single line's.
+  const TrackResult single = Track(clip, SmallSearch(), one);
+  EXPECT_NE(Bvh(clip, a), Bvh(clip, single));
+}
+
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
   // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
@@ -199,7 +218,8 @@ TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
-                                "control.sampling.screen=0", "control.sampling.screen=1.5"}) {
+                                "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
+                                "control.sampling.survivors=7"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
