@@ -108,6 +108,7 @@ control:
                              #   look-ahead; the rest are dropped (at least `elites` go on)
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
+    backtrack_samples: 1     # and their samples multiply by this each time
     survivors: 1             # the best samples kept as the next window's start states (SAMCON's saved
                              #   samples); the samples are shared among them, each searched on its own
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected

@@ -318,16 +318,20 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const long k_end = std::min(k0 + s.window_steps + s.lookahead_steps, s.n_control);
     const std::vector<Node>& nodes = layers[w];
     const int n_nodes = static_cast<int>(nodes.size());
+    // A backed-up window searches again with more samples (and a wider spread, below).
+    const int tries = std::min(attempts[w], 3);
+    const int samples = sc.samples * static_cast<int>(std::lround(std::pow(sc.backtrack_samples, tries)));
     // Each survivor gets an equal share of the samples and its own cross-entropy search.
-    const int per = std::max(1, sc.samples / n_nodes);
+    const int per = std::max(1, samples / n_nodes);
     const int total = per * n_nodes;
     // Screening (screen < 1): every sample is rolled out over the window; only the best `keep`
     // of each survivor's continue through the look-ahead, the rest leave the race.
-    const int ne = std::max(1, std::min(sc.elites, per));
+    // Elites: the same fraction of each survivor's share as of all samples.
+    const int ne = std::max(1, std::min(per, static_cast<int>(std::lround(static_cast<double>(sc.elites) * per / samples))));
     const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? per : std::min(per, std::max(ne, static_cast<int>(std::ceil(sc.screen * per))));
     // An earlier window may be backed over more often than 3 times (a later window's backtracks
     // reach it too): its spread still doubles at most 3 times.
-    const double boost = std::pow(2.0, std::min(attempts[w], 3));
+    const double boost = std::pow(2.0, tries);
     std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(dims));
     for (int n = 0; n < n_nodes; ++n) {
       mean[n] = nodes[n].knot;

@@ -177,6 +177,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
   sc.survivors = whole("survivors", 1, 1000);
+  sc.backtrack_samples = whole("backtrack_samples", 1, 4);
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());

@@ -176,6 +176,24 @@ TEST(Sampling, SurvivorsAreDeterministicAndReplayTheirLineExactly) {
   EXPECT_NE(Bvh(clip, a), Bvh(clip, single));
 }
 
+TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
+  // A root drift limit of 1 mm makes every sample fall, so every window is backed up to its limit
+  // of 3 attempts; with backtrack_samples 2 those searches draw 2, 4 and 8 times the samples.
+  const model::Clip clip = ShortWalk(0.3);
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "fall.root_drift=0.001");
+  YAML::Node more = YAML::Clone(config);
+  SetConfigValue(more, "control.sampling.backtrack_samples=2");
+  const TrackResult a = Track(clip, config, Threads(1));
+  const TrackResult b = Track(clip, more, Threads(1));
+  const TrackResult c = Track(clip, more, Threads(2));
+  ASSERT_GT(a.report["backtracks"].get<int>(), 0) << a.report.dump(2);
+  EXPECT_EQ(a.report["backtracks"], b.report["backtracks"]);
+  EXPECT_GT(b.report["rollout_steps"].get<long>(), 2 * a.report["rollout_steps"].get<long>());
+  EXPECT_EQ(Bvh(clip, b), Bvh(clip, c));
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+}
+
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
   // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
@@ -219,7 +237,7 @@ TEST(Sampling, BadSettingsAreErrors) {
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
-                                "control.sampling.survivors=7"}) {
+                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
