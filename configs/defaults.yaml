@@ -15,6 +15,8 @@ sim:
   tolerance: 1.0e-8          # the solver stops early below this relative improvement
   gravity: -9.81             # m/s², along the world's up axis
   ground: true               # add a ground plane at height 0
+  supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
+                             #   platform the actor stood on); off: the floor only
 
 control:
   tracker: spd               # pd | spd (stable PD, Tan et al. 2011) | id (inverse dynamics with ground

@@ -61,7 +61,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
     std::copy(q.begin(), q.end(), rd->qpos);
     mj_kinematics(m_, rd);
     low_grid_[i].resize(m_->ngeom);
-    for (int g = 0; g < m_->ngeom; ++g) low_grid_[i][g] = sim::GeomLowestPoint(m_, rd, g);
+    for (int g = 0; g < m_->ngeom; ++g) low_grid_[i][g] = compiled.GeomHeightAboveSupport(rd, g);
   }
 }
 
@@ -139,7 +139,7 @@ const RefStep& ReferenceStream::Next(long k) {
     std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
-    for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = sim::GeomLowestPoint(m_, rd, g);
+    for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = compiled_.GeomHeightAboveSupport(rd, g);
     if (for_id_law_) HeldFlags(k / kGeometryEvery);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
     std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
@@ -188,10 +188,14 @@ void SimState::Load(const mjModel* m, mjData* d) const {
   std::copy(warnings.begin(), warnings.end(), d->warning);
 }
 
-bool TouchesGroundWhileReferenceHigh(const mjData* d, const RefStep& ref, int ground_geom, double contact_height) {
+int BodyGeomOnGround(const mjModel* m, const mjContact& con) {
+  const bool w1 = m->geom_bodyid[con.geom1] == 0, w2 = m->geom_bodyid[con.geom2] == 0;
+  return w1 && !w2 ? con.geom2 : w2 && !w1 ? con.geom1 : -1;
+}
+
+bool TouchesGroundWhileReferenceHigh(const mjModel* m, const mjData* d, const RefStep& ref, double contact_height) {
   for (int c = 0; c < d->ncon; ++c) {
-    const mjContact& con = d->contact[c];
-    const int other = con.geom1 == ground_geom ? con.geom2 : con.geom2 == ground_geom ? con.geom1 : -1;
+    const int other = BodyGeomOnGround(m, d->contact[c]);
     if (other >= 0 && ref.geom_low[other] > contact_height) return true;
   }
   return false;

@@ -100,10 +100,13 @@ inline bool NeedsIdReference(const TrackConfig& tc) {
 // A first frame at most this far (m) above the ground starts on it (see InitialState).
 inline constexpr double kStartDropMax = 0.05;
 
+// The body geom of a contact between the body and the ground or a support (world geoms), or -1.
+int BodyGeomOnGround(const mjModel* m, const mjContact& con);
 // The fall test of DESIGN.md (fall.contact_height, fall.root_drift), one definition for Track
-// and the sampling search's rollouts: a segment in contact with `ground_geom` (the contacts of
-// the last mj_step1) while its reference is higher than `contact_height`,
-bool TouchesGroundWhileReferenceHigh(const mjData* d, const RefStep& ref, int ground_geom, double contact_height);
+// and the sampling search's rollouts: a segment in contact with the ground or a support (the
+// contacts of the last mj_step1) while its reference is higher than `contact_height` above the
+// floor or the support under it,
+bool TouchesGroundWhileReferenceHigh(const mjModel* m, const mjData* d, const RefStep& ref, double contact_height);
 // or the root farther than `drift` from the reference root.
 bool RootDrifted(const mjData* d, const RefStep& ref, double drift);
 

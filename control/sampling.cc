@@ -86,7 +86,6 @@ struct Search {
   std::vector<int> dofs;      // corrected DoFs
   std::vector<double> sigma;  // per corrected DoF
   std::vector<int> effector_bodies, foot_geoms;
-  int ground = -1;
   double total_mass = 1;
 
   // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
@@ -115,7 +114,7 @@ struct Search {
         if (score) {
           // The fall test at every step (as Track's), the cost every kGeometryEvery-th: a touch
           // shorter than the scoring interval went unseen and the committed motion fell.
-          *fell = RootDrifted(d, ref, tc.fall_root_drift) || TouchesGroundWhileReferenceHigh(d, ref, ground, tc.fall_contact_height);
+          *fell = RootDrifted(d, ref, tc.fall_root_drift) || TouchesGroundWhileReferenceHigh(m, d, ref, tc.fall_contact_height);
           if (*fell) {
             cost += kFallPenalty * (1.0 + static_cast<double>(penalty_end - k) / kGeometryEvery);
             mj_step2(m, d);
@@ -199,11 +198,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   const mjModel* m = compiled.model();
   const SamplingConfig& sc = tc.sampling;
   const double control_dt = control_every * m->opt.timestep;
-  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, -1, compiled.total_mass()};
+  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, compiled.total_mass()};
   s.n_control = (n_steps + control_every - 1) / control_every;
   s.window_steps = std::max(1L, std::lround(sc.window / control_dt));
   s.lookahead_steps = std::max(0L, std::lround(sc.lookahead / control_dt));
-  s.ground = mj_name2id(m, mjOBJ_GEOM, "ground");
 
   // The reference, computed in the order Track computes it (so the values are the same bits):
   // step 0 twice (the initial state, then the first control step), then 1, 2, ...

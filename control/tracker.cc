@@ -327,7 +327,6 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   std::vector<Vector3d> prev_body_pos(m->nbody);
   for (int bdy = 0; bdy < m->nbody; ++bdy) prev_body_pos[bdy] = Vector3d(d->xpos + 3 * bdy);
   double skate_travel = 0, contact_time = 0;
-  int ground_geom = mj_name2id(m, mjOBJ_GEOM, "ground");
   std::string status = "ok";
   double diverged_time = -1;
   Vector3d force_w = Vector3d::Zero();
@@ -403,16 +402,14 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
       diverged_time = d->time;
       break;
     }
-    if (!fell && internal::TouchesGroundWhileReferenceHigh(d, *ref, ground_geom, tc.fall_contact_height)) {
+    if (!fell && internal::TouchesGroundWhileReferenceHigh(m, d, *ref, tc.fall_contact_height)) {
       fell = true;
       fall_time = d->time;
     }
-    // Contacts with the ground: penetration, foot skate.
+    // Contacts with the ground and the supports: penetration, foot skate.
     for (int ci = 0; ci < d->ncon; ++ci) {
       const mjContact& con = d->contact[ci];
-      int other = -1;
-      if (con.geom1 == ground_geom) other = con.geom2;
-      else if (con.geom2 == ground_geom) other = con.geom1;
+      const int other = internal::BodyGeomOnGround(m, con);
       if (other < 0) continue;
       max_penetration = std::max(max_penetration, -con.dist);
       const int body = m->geom_bodyid[other];
@@ -474,6 +471,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();
+  r["support_cells"] = compiled.num_support_cells();
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;

@@ -250,6 +250,9 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   if (!(p.tolerance >= 0 && p.tolerance < 1)) throw InputError(f, LineOf(n["tolerance"]), fmt::format("expected sim.tolerance in [0, 1), got {}", p.tolerance));
   p.gravity = ReadDouble(n["gravity"], f, "sim.gravity");
   p.ground = ReadBool(n["ground"], f, "sim.ground");
+  const std::string supports = ReadString(n["supports"], f, "sim.supports");
+  if (supports != "auto" && supports != "off") throw InputError(f, LineOf(n["supports"]), "expected sim.supports auto or off, got '" + supports + "'");
+  p.supports = supports == "auto";
   return p;
 }
 
@@ -352,6 +355,140 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
       case DofType::kFixed: out->joint_rotations[j] = Eigen::Quaterniond::Identity(); break;
     }
   }
+}
+
+namespace {
+
+// Supports the motion stood on above the floor. A foot or toe geom stands still at a frame when,
+// over +-kStillWindow around it, its lowest point moves less than kStillRise vertically and its
+// centre less than kStillSlide horizontally; it stands on a support when it is then also within
+// kSupportTolerance of the body's lowest point and at least kSupportMin above the floor (the
+// whole body is off the floor while a foot stays still: something carries it). The support's
+// top in each cell the geom covers is the lowest such height, and never above the lowest point
+// any colliding geom reached over that cell in any frame (a swing foot or a hand passing lower
+// means the support is not there, or lower). The apex of a jump is not still (it drops 5 cm
+// within 0.1 s); a raised foot held still is not the body's lowest point.
+constexpr double kStillWindow = 0.1, kStillRise = 0.015, kStillSlide = 0.03;
+constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10;
+
+}  // namespace
+
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion) {
+  const mjModel* m = c.model();
+  const int n_frames = motion.num_frames();
+  const int stride = std::max(1, n_frames / 6000);
+  const int n = (n_frames + stride - 1) / stride;
+  const double dt = stride * motion.frame_time;
+  std::vector<int> feet, colliding;
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+    colliding.push_back(g);
+    for (const SegmentInfo& seg : c.segments()) {
+      if (seg.body == m->geom_bodyid[g] && (seg.role == Role::kFoot || seg.role == Role::kToe)) feet.push_back(g);
+    }
+  }
+  struct Sample {
+    double low, x, y, ex, ey;  // lowest point; centre; horizontal half extents
+  };
+  // Per frame: every colliding geom's sample, and the body's lowest point.
+  std::vector<std::vector<Sample>> samples(n, std::vector<Sample>(colliding.size()));
+  std::vector<double> body_low(n, INFINITY);
+  MjDataPtr data(mj_makeData(m));
+  std::vector<double> qpos(m->nq);
+  for (int i = 0; i < n; ++i) {
+    c.PostureToQpos(motion.frames[static_cast<size_t>(i) * stride], i == 0 ? nullptr : qpos.data(), qpos.data());
+    std::copy(qpos.begin(), qpos.end(), data->qpos);
+    mj_kinematics(m, data.get());
+    for (size_t k = 0; k < colliding.size(); ++k) {
+      const int g = colliding[k];
+      const double* xm = data->geom_xmat + 9 * g;
+      const double* sz = m->geom_size + 3 * g;
+      double ex = sz[0], ey = sz[0];
+      if (m->geom_type[g] == mjGEOM_CAPSULE) {
+        ex = std::abs(xm[2]) * sz[1] + sz[0];
+        ey = std::abs(xm[5]) * sz[1] + sz[0];
+      } else if (m->geom_type[g] == mjGEOM_BOX) {
+        ex = std::abs(xm[0]) * sz[0] + std::abs(xm[1]) * sz[1] + std::abs(xm[2]) * sz[2];
+        ey = std::abs(xm[3]) * sz[0] + std::abs(xm[4]) * sz[1] + std::abs(xm[5]) * sz[2];
+      }
+      samples[i][k] = {GeomLowestPoint(m, data.get(), g), data->geom_xpos[3 * g], data->geom_xpos[3 * g + 1], ex, ey};
+      body_low[i] = std::min(body_low[i], samples[i][k].low);
+    }
+  }
+  auto for_cells = [](const Sample& s, const std::function<void(int64_t)>& f) {
+    const int64_t x0 = static_cast<int64_t>(std::floor((s.x - s.ex) / kSupportCell)), x1 = static_cast<int64_t>(std::floor((s.x + s.ex) / kSupportCell));
+    const int64_t y0 = static_cast<int64_t>(std::floor((s.y - s.ey) / kSupportCell)), y1 = static_cast<int64_t>(std::floor((s.y + s.ey) / kSupportCell));
+    for (int64_t ix = x0; ix <= x1; ++ix) {
+      for (int64_t iy = y0; iy <= y1; ++iy) f(SupportKey(ix, iy));
+    }
+  };
+  std::unordered_map<int64_t, double> stand;
+  const int w = std::max(1, static_cast<int>(std::lround(kStillWindow / dt)));
+  for (size_t k = 0; k < colliding.size(); ++k) {
+    if (std::find(feet.begin(), feet.end(), colliding[k]) == feet.end()) continue;
+    for (int i = w; i + w < n; ++i) {
+      const Sample& s = samples[i][k];
+      if (s.low < kSupportMin || s.low > body_low[i] + kSupportTolerance) continue;
+      bool still = true;
+      for (int j = i - w; j <= i + w && still; ++j) {
+        const Sample& o = samples[j][k];
+        still = std::abs(o.low - s.low) < kStillRise && std::hypot(o.x - s.x, o.y - s.y) < kStillSlide;
+      }
+      if (!still) continue;
+      for_cells(s, [&](int64_t key) {
+        auto [it, fresh] = stand.emplace(key, s.low);
+        if (!fresh) it->second = std::min(it->second, s.low);
+      });
+    }
+  }
+  if (stand.empty()) return {};
+  // The lowest point any colliding geom reached over each cell, in any frame.
+  std::unordered_map<int64_t, double> reached;
+  for (int i = 0; i < n; ++i) {
+    for (const Sample& s : samples[i]) {
+      for_cells(s, [&](int64_t key) {
+        auto [it, fresh] = reached.emplace(key, s.low);
+        if (!fresh) it->second = std::min(it->second, s.low);
+      });
+    }
+  }
+  auto reached_at = [&](int64_t key) {
+    const auto it = reached.find(key);
+    return it == reached.end() ? INFINITY : it->second;
+  };
+  // The footprints show where the feet stood, not where the support ends: each support cell
+  // reaches kSupportMargin further at its height, where nothing passed lower.
+  std::unordered_map<int64_t, double> own, out;
+  for (const auto& [key, stood] : stand) {
+    const double top = std::min(stood, reached_at(key));
+    if (top >= kSupportMin) own.emplace(key, top);
+  }
+  const int64_t r = static_cast<int64_t>(std::lround(kSupportMargin / kSupportCell));
+  for (const auto& [key, top] : own) {
+    const int64_t ix = key >> 32, iy = static_cast<int32_t>(key & 0xffffffff);
+    for (int64_t dx = -r; dx <= r; ++dx) {
+      for (int64_t dy = -r; dy <= r; ++dy) {
+        const int64_t k = SupportKey(ix + dx, iy + dy);
+        if (own.count(k)) continue;
+        const double h = std::min(top, reached_at(k));
+        if (h < kSupportMin) continue;
+        auto [it, fresh] = out.emplace(k, h);
+        if (!fresh) it->second = std::max(it->second, h);
+      }
+    }
+  }
+  out.insert(own.begin(), own.end());
+  return out;
+}
+
+double CompiledModel::SupportHeight(double x, double y) const {
+  if (supports_.empty()) return 0.0;
+  const auto it = supports_.find(SupportKey(static_cast<int64_t>(std::floor(x / kSupportCell)), static_cast<int64_t>(std::floor(y / kSupportCell))));
+  return it == supports_.end() ? 0.0 : it->second;
+}
+
+double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
+  return GeomLowestPoint(model_.get(), d, g) - SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
 }
 
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
@@ -870,28 +1007,31 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   c.mjcf_ = x;
 
   // Load through an in-memory VFS.
-  auto vfs = std::make_unique<mjVFS>();
-  mj_defaultVFS(vfs.get());
-  const char* kName = "charsim_model.xml";
-  if (mj_makeEmptyFileVFS(vfs.get(), kName, static_cast<int>(x.size())) != 0) throw std::runtime_error("cannot create MuJoCo VFS file");
-  const int idx = mj_findFileVFS(vfs.get(), kName);
-  std::memcpy(vfs->filedata[idx], x.data(), x.size());
-  std::string error(1024, '\0');
-  mjModel* m = nullptr;
-  {
-    // MuJoCo 2.2.2's XML parser is not documented as thread-safe: one load at a time, so that
-    // experiment runs may compile in parallel threads.
-    static std::mutex load_mutex;
-    const std::lock_guard<std::mutex> lock(load_mutex);
-    m = mj_loadXML(kName, vfs.get(), error.data(), static_cast<int>(error.size()));
-  }
-  mj_deleteVFS(vfs.get());
-  if (!m) {
-    error.resize(std::strlen(error.c_str()));
-    throw InputError(skeleton.segments()[0].name, 0, "MuJoCo rejected the compiled model: " + error);
-  }
-  c.model_.reset(m);
-
+  auto load = [&](const std::string& xml) {
+    auto vfs = std::make_unique<mjVFS>();
+    mj_defaultVFS(vfs.get());
+    const char* kName = "charsim_model.xml";
+    if (mj_makeEmptyFileVFS(vfs.get(), kName, static_cast<int>(xml.size())) != 0) throw std::runtime_error("cannot create MuJoCo VFS file");
+    const int idx = mj_findFileVFS(vfs.get(), kName);
+    std::memcpy(vfs->filedata[idx], xml.data(), xml.size());
+    std::string error(1024, '\0');
+    mjModel* loaded = nullptr;
+    {
+      // MuJoCo 2.2.2's XML parser is not documented as thread-safe: one load at a time, so that
+      // experiment runs may compile in parallel threads.
+      static std::mutex load_mutex;
+      const std::lock_guard<std::mutex> lock(load_mutex);
+      loaded = mj_loadXML(kName, vfs.get(), error.data(), static_cast<int>(error.size()));
+    }
+    mj_deleteVFS(vfs.get());
+    if (!loaded) {
+      error.resize(std::strlen(error.c_str()));
+      throw InputError(skeleton.segments()[0].name, 0, "MuJoCo rejected the compiled model: " + error);
+    }
+    c.model_.reset(loaded);
+  };
+  load(x);
+  const mjModel* m = c.model_.get();
   // Addresses.
   for (int s = 0; s < ns; ++s) c.segments_[s].body = simulated[s] ? mj_name2id(m, mjOBJ_BODY, skeleton.segments()[s].name.c_str()) : -1;
   for (int j = 0; j < nj; ++j) {
@@ -926,6 +1066,29 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
+
+  // Supports: boxes under the places where the motion stands still above the floor (see
+  // InferSupports); the model is loaded again with them (world geoms: no body, joint or actuator
+  // address changes).
+  if (physics.ground && physics.supports && has_frames) {
+    c.supports_ = InferSupports(c, *motion);
+    if (!c.supports_.empty()) {
+      std::vector<std::pair<int64_t, double>> cells(c.supports_.begin(), c.supports_.end());
+      std::sort(cells.begin(), cells.end());  // a fixed order: the same MJCF text every time
+      std::string boxes;
+      for (const auto& [key, top] : cells) {
+        const int64_t ix = key >> 32, iy = static_cast<int32_t>(key & 0xffffffff);
+        fmt::format_to(std::back_inserter(boxes),
+                       "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
+                       "friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.45 0.5 0.55 1\"/>\n",
+                       ix, iy, (ix + 0.5) * kSupportCell, (iy + 0.5) * kSupportCell, 0.5 * top, 0.5 * kSupportCell, 0.5 * kSupportCell, 0.5 * top,
+                       character.friction);
+      }
+      const size_t at = c.mjcf_.rfind("  </worldbody>\n");
+      c.mjcf_.insert(at, boxes);
+      load(c.mjcf_);
+    }
+  }
   return c;
 }
 

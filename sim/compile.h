@@ -12,6 +12,7 @@
 #include <Eigen/Geometry>
 #include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 #include <yaml-cpp/yaml.h>
 
@@ -40,6 +41,9 @@ struct PhysicsOptions {
   double tolerance = 1e-8;         // solver's early-termination tolerance (MuJoCo's default)
   double gravity = -9.81;  // m/s² along world Z
   bool ground = true;
+  // Supports the motion stood on above the floor (a step, a platform), inferred from the frames
+  // and added as boxes (sim.supports auto); off: the floor only.
+  bool supports = true;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
@@ -92,6 +96,12 @@ class CompiledModel {
   double ground_shift() const { return ground_shift_; }
   // Total DoF of the actuated joints (nu).
   int num_actuators() const { return model_->nu; }
+  // The inferred supports (sim.supports): the top height (world m) of the support under (x, y),
+  // 0 off the supports; their count in kSupportCell-wide square cells.
+  double SupportHeight(double x, double y) const;
+  int num_support_cells() const { return static_cast<int>(supports_.size()); }
+  // Height of geom g's lowest point above the floor or the support under its centre.
+  double GeomHeightAboveSupport(const mjData* d, int g) const;
 
   // A file-frame point (file units) to world metres, ground shift included.
   Eigen::Vector3d ToWorld(const Eigen::Vector3d& p_file) const { return scale_ * (R_WF_ * p_file) + Eigen::Vector3d(0, 0, ground_shift_); }
@@ -121,7 +131,12 @@ class CompiledModel {
   Eigen::Matrix3d R_WF_ = Eigen::Matrix3d::Identity();
   Eigen::Quaterniond q_WF_ = Eigen::Quaterniond::Identity();
   double ground_shift_ = 0.0;
+  std::unordered_map<int64_t, double> supports_;  // SupportKey(cell) -> top height
 };
+
+// Support cells are squares of this side (m), keyed by their integer cell coordinates.
+inline constexpr double kSupportCell = 0.05;
+inline int64_t SupportKey(int64_t ix, int64_t iy) { return (ix << 32) ^ (iy & 0xffffffff); }
 
 // Detects a segment's role and side from its name (CMU, Mixamo "mixamorig:", Bandai "_L",
 // 3dsMax, generic Left/Right, L/R prefixes); nullopt when no naming convention matches.
@@ -137,6 +152,10 @@ std::optional<RoleGuess> RoleFromName(const std::string& name);
 // message carries MuJoCo's error).
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
                       const PhysicsOptions& physics, const model::Motion* motion);
+
+// Supports the frames stand on above the floor (sim.supports; see compile.cc): top height per
+// kSupportCell cell, for a compiled model with its ground shift. Empty when there are none.
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion);
 
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
 // kinematics in `d`.

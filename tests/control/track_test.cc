@@ -72,7 +72,7 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   const TrackResult r = TrackWith("configs/motions/stand.yaml");
   for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
                         "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
-                        "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version"}) {
+                        "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells"}) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
@@ -81,6 +81,34 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   EXPECT_EQ(r.report["timestep_s"].get<double>(), 1.0 / 1200);
   EXPECT_TRUE(r.report["fall_time_s"].is_null());
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
+}
+
+TEST(Track, TheCharacterStandsOnTheSupportItsMotionStoodOn) {
+  // The standing posture on a 0.2 m step for 1.5 s, then on the floor 0.6 m away: with the
+  // inferred support the character stands on the step until the reference jumps away (a drift
+  // fall at 1.5 s); on the floor alone it drops 0.2 m and its feet touch the floor while the
+  // reference's are 0.2 m up, a fall at once.
+  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  const sim::CompiledModel flat = CompileForTrack(clip, tc);
+  const model::Posture base = clip.motion.frames.front();
+  clip.keyframes.reset();
+  clip.motion.frame_time = 1.0 / 60;
+  clip.motion.frames.clear();
+  for (int k = 0; k <= 120; ++k) {
+    model::Posture p = base;
+    const Eigen::Vector3d offset = k < 90 ? Eigen::Vector3d(0, 0, 0.2) : Eigen::Vector3d(0.6, 0, 0);
+    p.root_position += flat.R_WF().transpose() * offset / flat.scale();
+    clip.motion.frames.push_back(p);
+  }
+  const TrackResult on_step = Track(clip, DefaultConfig());
+  EXPECT_GT(on_step.report["support_cells"].get<int>(), 4);
+  EXPECT_GT(on_step.report["fall_time_s"].get<double>(), 1.45) << on_step.report.dump(2);
+  YAML::Node off = DefaultConfig();
+  SetConfigValue(off, "sim.supports=off");
+  const TrackResult floor = Track(clip, off);
+  EXPECT_EQ(floor.report["support_cells"].get<int>(), 0);
+  EXPECT_LT(floor.report["fall_time_s"].get<double>(), 0.5) << floor.report.dump(2);
 }
 
 TEST(Track, PlainPdAtTheSameGainsIsTracked) {

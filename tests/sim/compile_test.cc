@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <random>
 
 #include "model/bvh.h"
@@ -328,6 +329,67 @@ TEST(Compile, MalformedCharacterConfigsAreReported) {
   EXPECT_EQ(error_of("joints: {LeftLeg: {limits: [[30, 10]]}}"), "test.yaml:1: expected lower <= upper limit, got [30, 10]");
   EXPECT_EQ(error_of("joints: {LeftLeg: {dof: hings}}"), "test.yaml:1: expected dof hinge3, ball, hinge or fixed, got 'hings'");
   EXPECT_EQ(error_of("mass: heavy"), "test.yaml:1: expected a number for 'character.mass', got 'heavy'");
+}
+
+// The standing posture for `seconds` at 60 Hz, moved by `world_offset(t)` (metres, world axes).
+model::Clip MovedStand(double seconds, const std::function<Eigen::Vector3d(double)>& world_offset) {
+  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  const model::Posture base = clip.motion.frames.front();
+  clip.keyframes.reset();
+  clip.motion.frame_time = 1.0 / 60;
+  clip.motion.frames.clear();
+  for (int k = 0; k <= static_cast<int>(seconds * 60); ++k) {
+    model::Posture p = base;
+    p.root_position += c.R_WF().transpose() * world_offset(k / 60.0) / c.scale();
+    clip.motion.frames.push_back(p);
+  }
+  return clip;
+}
+
+TEST(Compile, SupportsGoWhereTheMotionStandsStillAboveTheFloor) {
+  // 1 s on the floor, then 1 s standing 0.2 m higher and 0.6 m further (on a step): a support
+  // under the feet there, its top at the feet's lowest point; none under the floor part.
+  const model::Clip clip = MovedStand(2.0, [](double t) { return t < 1.0 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.6, 0, 0.2); });
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  ASSERT_GT(c.num_support_cells(), 4);
+  const mjModel* m = c.model();
+  MjDataPtr d(mj_makeData(m));
+  c.PostureToQpos(clip.motion.frames.back(), nullptr, d->qpos);
+  mj_kinematics(m, d.get());
+  int feet = 0;
+  for (int g = 0; g < m->ngeom; ++g) {
+    const int b = m->geom_bodyid[g];
+    bool foot = false;
+    for (const SegmentInfo& seg : c.segments()) foot = foot || (seg.body == b && b > 0 && seg.role == Role::kFoot);
+    if (!foot) continue;
+    ++feet;
+    // On the step the feet stand on the support (as they stood on the floor before).
+    const double on_floor = GeomLowestPoint(m, d.get(), g);
+    EXPECT_NEAR(on_floor, 0.2, 0.01);
+    EXPECT_NEAR(c.GeomHeightAboveSupport(d.get(), g), on_floor - 0.2, 0.01);
+    EXPECT_NEAR(c.SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]), on_floor, 1e-9);
+    EXPECT_EQ(c.SupportHeight(d->geom_xpos[3 * g] - 0.6, d->geom_xpos[3 * g + 1]), 0.0);
+  }
+  EXPECT_EQ(feet, 2);
+  // The boxes are in the MJCF text (what `charsim compile` writes).
+  EXPECT_NE(c.mjcf().find("support_"), std::string::npos);
+  // sim.supports off: the floor only.
+  PhysicsOptions off = DefaultPhysics();
+  off.supports = false;
+  EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), off, &clip.motion).num_support_cells(), 0);
+}
+
+TEST(Compile, NoSupportsUnderJumpsOrTheFloor) {
+  // A vertical jump of 0.4 m flight (apex 0.2 m up): the apex is not still, so no support. Nor
+  // under a motion that stays on the floor.
+  const model::Clip jump = MovedStand(2.0, [](double t) {
+    const double u = t - 0.8;  // in the air for 0.8 s < t < 1.2 s
+    return Eigen::Vector3d(0, 0, u > 0 && u < 0.4 ? 0.5 * 9.81 * u * (0.4 - u) : 0.0);
+  });
+  EXPECT_EQ(Compile(jump.skeleton, jump.units, DefaultCharacter(), DefaultPhysics(), &jump.motion).num_support_cells(), 0);
+  const model::Clip still = MovedStand(1.0, [](double) { return Eigen::Vector3d::Zero(); });
+  EXPECT_EQ(Compile(still.skeleton, still.units, DefaultCharacter(), DefaultPhysics(), &still.motion).num_support_cells(), 0);
 }
 
 }  // namespace
