@@ -370,6 +370,16 @@ TEST(Compile, SupportsGoWhereTheMotionStandsStillAboveTheFloor) {
     EXPECT_NEAR(c.GeomHeightAboveSupport(d.get(), g), on_floor - 0.2, 0.01);
     EXPECT_NEAR(c.SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]), on_floor, 1e-9);
     EXPECT_EQ(c.SupportHeight(d->geom_xpos[3 * g] - 0.6, d->geom_xpos[3 * g + 1]), 0.0);
+    // The support reaches 10 cm (two cells, give or take one) beyond the foot's footprint.
+    if (m->geom_type[g] == mjGEOM_BOX) {
+      const double* xm = d->geom_xmat + 9 * g;
+      const double* sz = m->geom_size + 3 * g;
+      const double ey = std::abs(xm[3]) * sz[0] + std::abs(xm[4]) * sz[1] + std::abs(xm[5]) * sz[2];
+      double reach = 0;
+      while (c.SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1] + ey + reach + 0.005) > 0 && reach < 1) reach += 0.005;
+      EXPECT_GE(reach, 0.10 - kSupportCell) << g;
+      EXPECT_LE(reach, 0.10 + kSupportCell) << g;
+    }
   }
   EXPECT_EQ(feet, 2);
   // The boxes are in the MJCF text (what `charsim compile` writes).
