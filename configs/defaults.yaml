@@ -110,8 +110,8 @@ control:
                              #   look-ahead; the rest are dropped (at least `elites` go on)
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
-    backtrack_samples: 1     # and their samples multiply by this each time
-    survivors: 1             # the best samples kept as the next window's start states (SAMCON's saved
+    backtrack_samples: 2     # and their samples multiply by this each time (1: the same samples)
+    survivors: 3             # the best samples kept as the next window's start states (SAMCON's saved
                              #   samples); the samples are shared among them, each searched on its own
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

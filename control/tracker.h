@@ -80,8 +80,8 @@ struct SamplingConfig {
   double screen = 1.0;  // fraction of samples continued past the window into the look-ahead
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
-  int backtrack_samples = 1;  // a backed-up window's samples multiply by this per attempt
-  int survivors = 1;  // states kept per window boundary (SAMCON's saved samples), each searched on
+  int backtrack_samples = 2;  // a backed-up window's samples multiply by this per attempt
+  int survivors = 3;  // states kept per window boundary (SAMCON's saved samples), each searched on
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
   bool base_mixed = false;  // mixed: half the samples of each window with each base; the best wins
   double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)

@@ -24,11 +24,13 @@ model::Clip ShortWalk(double seconds) {
   return clip;
 }
 
-// A small search (fast enough for a unit test) on the sampling tracker.
+// A small search (fast enough for a unit test) on the sampling tracker: one line of windows
+// (survivors 1) with the same samples when backed up, unless a test says otherwise.
 YAML::Node SmallSearch(uint64_t seed = 7) {
   YAML::Node config = DefaultConfig();
   for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=6", "control.sampling.iterations=2",
-                              "control.sampling.elites=2", "control.sampling.lookahead=0.1"}) {
+                              "control.sampling.elites=2", "control.sampling.lookahead=0.1", "control.sampling.survivors=1",
+                              "control.sampling.backtrack_samples=1"}) {
     SetConfigValue(config, s);
   }
   SetConfigValue(config, "seed=" + std::to_string(seed));
