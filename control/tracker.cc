@@ -472,6 +472,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();
   r["support_cells"] = compiled.num_support_cells();
+  r["support_boxes"] = compiled.num_support_boxes();
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;

@@ -7,8 +7,10 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <map>
 #include <mutex>
 #include <numbers>
+#include <set>
 
 #include "model/error.h"
 #include "model/kinematics.h"
@@ -369,7 +371,7 @@ namespace {
 // means the support is not there, or lower). The apex of a jump is not still (it drops 5 cm
 // within 0.1 s); a raised foot held still is not the body's lowest point.
 constexpr double kStillWindow = 0.1, kStillRise = 0.015, kStillSlide = 0.03;
-constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10;
+constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10, kSupportMergeTolerance = 0.01;
 
 }  // namespace
 
@@ -1073,16 +1075,44 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   if (physics.ground && physics.supports && has_frames) {
     c.supports_ = InferSupports(c, *motion);
     if (!c.supports_.empty()) {
-      std::vector<std::pair<int64_t, double>> cells(c.supports_.begin(), c.supports_.end());
-      std::sort(cells.begin(), cells.end());  // a fixed order: the same MJCF text every time
+      // Cells of about the same height (within kSupportMergeTolerance) merge into rectangles, one
+      // box each at the lowest of their tops, the cells' heights lowered to it: a foot on 9 cell
+      // boxes had 9 box-box collisions and their contact points (louise's assisted run was 3x
+      // slower), on one merged box it has one. Greedy, in cell order: the same MJCF every time.
+      std::map<std::pair<int64_t, int64_t>, double> cells;
+      for (const auto& [key, top] : c.supports_) cells.emplace(std::make_pair(key >> 32, static_cast<int64_t>(static_cast<int32_t>(key & 0xffffffff))), top);
+      std::set<std::pair<int64_t, int64_t>> taken;
+      auto fits = [&](int64_t ix, int64_t iy, double h0) {
+        const auto it = cells.find({ix, iy});
+        return it != cells.end() && !taken.count({ix, iy}) && std::abs(it->second - h0) <= kSupportMergeTolerance;
+      };
       std::string boxes;
-      for (const auto& [key, top] : cells) {
-        const int64_t ix = key >> 32, iy = static_cast<int32_t>(key & 0xffffffff);
+      for (const auto& [cell, h0] : cells) {
+        if (taken.count(cell)) continue;
+        const auto [x0, y0] = cell;
+        int64_t y1 = y0;
+        while (fits(x0, y1 + 1, h0)) ++y1;
+        int64_t x1 = x0;
+        for (bool row = true; row;) {
+          for (int64_t y = y0; y <= y1 && row; ++y) row = fits(x1 + 1, y, h0);
+          if (row) ++x1;
+        }
+        double top = INFINITY;
+        for (int64_t x = x0; x <= x1; ++x) {
+          for (int64_t y = y0; y <= y1; ++y) {
+            taken.insert({x, y});
+            top = std::min(top, cells.at({x, y}));
+          }
+        }
+        for (int64_t x = x0; x <= x1; ++x) {
+          for (int64_t y = y0; y <= y1; ++y) c.supports_[SupportKey(x, y)] = top;
+        }
         fmt::format_to(std::back_inserter(boxes),
                        "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
                        "friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.45 0.5 0.55 1\"/>\n",
-                       ix, iy, (ix + 0.5) * kSupportCell, (iy + 0.5) * kSupportCell, 0.5 * top, 0.5 * kSupportCell, 0.5 * kSupportCell, 0.5 * top,
-                       character.friction);
+                       x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, 0.5 * top, 0.5 * (x1 - x0 + 1) * kSupportCell,
+                       0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, character.friction);
+        ++c.support_boxes_;
       }
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, boxes);

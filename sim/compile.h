@@ -100,6 +100,7 @@ class CompiledModel {
   // 0 off the supports; their count in kSupportCell-wide square cells.
   double SupportHeight(double x, double y) const;
   int num_support_cells() const { return static_cast<int>(supports_.size()); }
+  int num_support_boxes() const { return support_boxes_; }  // cells merged into boxes of about one height
   // Height of geom g's lowest point above the floor or the support under its centre.
   double GeomHeightAboveSupport(const mjData* d, int g) const;
 
@@ -132,6 +133,7 @@ class CompiledModel {
   Eigen::Quaterniond q_WF_ = Eigen::Quaterniond::Identity();
   double ground_shift_ = 0.0;
   std::unordered_map<int64_t, double> supports_;  // SupportKey(cell) -> top height
+  int support_boxes_ = 0;
 };
 
 // Support cells are squares of this side (m), keyed by their integer cell coordinates.

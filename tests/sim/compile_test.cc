@@ -353,6 +353,9 @@ TEST(Compile, SupportsGoWhereTheMotionStandsStillAboveTheFloor) {
   const model::Clip clip = MovedStand(2.0, [](double t) { return t < 1.0 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.6, 0, 0.2); });
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
   ASSERT_GT(c.num_support_cells(), 4);
+  // One flat step: its cells merge into a few boxes (one per foot and the margin between).
+  EXPECT_LE(c.num_support_boxes(), c.num_support_cells() / 4);
+  EXPECT_GE(c.num_support_boxes(), 1);
   const mjModel* m = c.model();
   MjDataPtr d(mj_makeData(m));
   c.PostureToQpos(clip.motion.frames.back(), nullptr, d->qpos);
