@@ -1154,8 +1154,9 @@ std::string Summary(const CompiledModel& c) {
   }
   out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range;\n"
          " ~ rigid: the motion never rotates it, character.still_joints)\n";
-  fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m\n", c.total_mass(),
-                 c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift());
+  fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
+                 c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
+                 c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");
   return out;
 }
 
