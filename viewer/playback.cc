@@ -94,11 +94,11 @@ bool Playback::FrameFalls(const SimFrame& f, mjData* sim, mjData* ghost) const {
   mj_kinematics(m, ghost);
   const Eigen::Vector3d root(sim->qpos), ref_root(ghost->qpos);
   if ((root - ref_root).norm() > config_.fall_root_drift) return true;
-  // Geoms touching the ground in the simulated frame that the reference holds high.
-  const int ground = mj_name2id(m, mjOBJ_GEOM, "ground");
+  // Geoms touching the ground (or a support) in the simulated frame that the reference holds
+  // high above the floor or the support under it.
   for (int g = 0; g < m->ngeom; ++g) {
-    if (g == ground || m->geom_bodyid[g] == 0) continue;
-    if (sim::GeomLowestPoint(m, sim, g) <= 0.005 && sim::GeomLowestPoint(m, ghost, g) > config_.fall_contact_height) return true;
+    if (m->geom_bodyid[g] == 0) continue;
+    if (compiled_.GeomHeightAboveSupport(sim, g) <= 0.005 && compiled_.GeomHeightAboveSupport(ghost, g) > config_.fall_contact_height) return true;
   }
   return false;
 }
