@@ -418,8 +418,8 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
     }
   }
   auto for_cells = [](const Sample& s, const std::function<void(int64_t)>& f) {
-    const int64_t x0 = static_cast<int64_t>(std::floor((s.x - s.ex) / kSupportCell)), x1 = static_cast<int64_t>(std::floor((s.x + s.ex) / kSupportCell));
-    const int64_t y0 = static_cast<int64_t>(std::floor((s.y - s.ey) / kSupportCell)), y1 = static_cast<int64_t>(std::floor((s.y + s.ey) / kSupportCell));
+    const int64_t x0 = SupportCellIndex(s.x - s.ex), x1 = SupportCellIndex(s.x + s.ex);
+    const int64_t y0 = SupportCellIndex(s.y - s.ey), y1 = SupportCellIndex(s.y + s.ey);
     for (int64_t ix = x0; ix <= x1; ++ix) {
       for (int64_t iy = y0; iy <= y1; ++iy) f(SupportKey(ix, iy));
     }
@@ -467,7 +467,7 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   }
   const int64_t r = static_cast<int64_t>(std::lround(kSupportMargin / kSupportCell));
   for (const auto& [key, top] : own) {
-    const int64_t ix = key >> 32, iy = static_cast<int32_t>(key & 0xffffffff);
+    const auto [ix, iy] = SupportCellOfKey(key);
     for (int64_t dx = -r; dx <= r; ++dx) {
       for (int64_t dy = -r; dy <= r; ++dy) {
         const int64_t k = SupportKey(ix + dx, iy + dy);
@@ -483,9 +483,57 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   return out;
 }
 
+namespace {
+
+// Cells of about the same height (within kSupportMergeTolerance) merge into rectangles, one box
+// each at the lowest of their tops, the cells' heights lowered to it: a foot on 9 cell boxes had 9
+// box-box collisions and their contact points (louise's assisted run was 3x slower), on one
+// merged box it has one. Greedy, in cell order: the same MJCF every time. Appends the boxes' MJCF
+// to *xml and returns their count.
+int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, double friction, std::string* xml) {
+  std::map<std::pair<int64_t, int64_t>, double> cells;
+  for (const auto& [key, top] : *supports) cells.emplace(SupportCellOfKey(key), top);
+  std::set<std::pair<int64_t, int64_t>> taken;
+  auto fits = [&](int64_t ix, int64_t iy, double h0) {
+    const auto it = cells.find({ix, iy});
+    return it != cells.end() && !taken.count({ix, iy}) && std::abs(it->second - h0) <= kSupportMergeTolerance;
+  };
+  int boxes = 0;
+  for (const auto& [cell, h0] : cells) {
+    if (taken.count(cell)) continue;
+    const auto [x0, y0] = cell;
+    int64_t y1 = y0;
+    while (fits(x0, y1 + 1, h0)) ++y1;
+    int64_t x1 = x0;
+    for (bool row = true; row;) {
+      for (int64_t y = y0; y <= y1 && row; ++y) row = fits(x1 + 1, y, h0);
+      if (row) ++x1;
+    }
+    double top = INFINITY;
+    for (int64_t x = x0; x <= x1; ++x) {
+      for (int64_t y = y0; y <= y1; ++y) {
+        taken.insert({x, y});
+        top = std::min(top, cells.at({x, y}));
+      }
+    }
+    for (int64_t x = x0; x <= x1; ++x) {
+      for (int64_t y = y0; y <= y1; ++y) (*supports)[SupportKey(x, y)] = top;
+    }
+    fmt::format_to(std::back_inserter(*xml),
+                   "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
+                   "friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.45 0.5 0.55 1\"/>\n",
+                   x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, 0.5 * top, 0.5 * (x1 - x0 + 1) * kSupportCell,
+                   0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, friction);
+    ++boxes;
+  }
+  return boxes;
+}
+
+}  // namespace
+
 double CompiledModel::SupportHeight(double x, double y) const {
   if (supports_.empty()) return 0.0;
-  const auto it = supports_.find(SupportKey(static_cast<int64_t>(std::floor(x / kSupportCell)), static_cast<int64_t>(std::floor(y / kSupportCell))));
+  const auto it = supports_.find(SupportKey(SupportCellIndex(x), SupportCellIndex(y)));
   return it == supports_.end() ? 0.0 : it->second;
 }
 
@@ -1075,45 +1123,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   if (physics.ground && physics.supports && has_frames) {
     c.supports_ = InferSupports(c, *motion);
     if (!c.supports_.empty()) {
-      // Cells of about the same height (within kSupportMergeTolerance) merge into rectangles, one
-      // box each at the lowest of their tops, the cells' heights lowered to it: a foot on 9 cell
-      // boxes had 9 box-box collisions and their contact points (louise's assisted run was 3x
-      // slower), on one merged box it has one. Greedy, in cell order: the same MJCF every time.
-      std::map<std::pair<int64_t, int64_t>, double> cells;
-      for (const auto& [key, top] : c.supports_) cells.emplace(std::make_pair(key >> 32, static_cast<int64_t>(static_cast<int32_t>(key & 0xffffffff))), top);
-      std::set<std::pair<int64_t, int64_t>> taken;
-      auto fits = [&](int64_t ix, int64_t iy, double h0) {
-        const auto it = cells.find({ix, iy});
-        return it != cells.end() && !taken.count({ix, iy}) && std::abs(it->second - h0) <= kSupportMergeTolerance;
-      };
       std::string boxes;
-      for (const auto& [cell, h0] : cells) {
-        if (taken.count(cell)) continue;
-        const auto [x0, y0] = cell;
-        int64_t y1 = y0;
-        while (fits(x0, y1 + 1, h0)) ++y1;
-        int64_t x1 = x0;
-        for (bool row = true; row;) {
-          for (int64_t y = y0; y <= y1 && row; ++y) row = fits(x1 + 1, y, h0);
-          if (row) ++x1;
-        }
-        double top = INFINITY;
-        for (int64_t x = x0; x <= x1; ++x) {
-          for (int64_t y = y0; y <= y1; ++y) {
-            taken.insert({x, y});
-            top = std::min(top, cells.at({x, y}));
-          }
-        }
-        for (int64_t x = x0; x <= x1; ++x) {
-          for (int64_t y = y0; y <= y1; ++y) c.supports_[SupportKey(x, y)] = top;
-        }
-        fmt::format_to(std::back_inserter(boxes),
-                       "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
-                       "friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.45 0.5 0.55 1\"/>\n",
-                       x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, 0.5 * top, 0.5 * (x1 - x0 + 1) * kSupportCell,
-                       0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, character.friction);
-        ++c.support_boxes_;
-      }
+      c.support_boxes_ = MergeSupportBoxes(&c.supports_, character.friction, &boxes);
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, boxes);
       load(c.mjcf_);

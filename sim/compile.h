@@ -10,9 +10,11 @@
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 #include <memory>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 #include <yaml-cpp/yaml.h>
 
@@ -139,6 +141,9 @@ class CompiledModel {
 // Support cells are squares of this side (m), keyed by their integer cell coordinates.
 inline constexpr double kSupportCell = 0.05;
 inline int64_t SupportKey(int64_t ix, int64_t iy) { return (ix << 32) ^ (iy & 0xffffffff); }
+inline std::pair<int64_t, int64_t> SupportCellOfKey(int64_t key) { return {key >> 32, static_cast<int32_t>(key & 0xffffffff)}; }
+// The cell index of a world coordinate (m).
+inline int64_t SupportCellIndex(double v) { return static_cast<int64_t>(std::floor(v / kSupportCell)); }
 
 // Detects a segment's role and side from its name (CMU, Mixamo "mixamorig:", Bandai "_L",
 // 3dsMax, generic Left/Right, L/R prefixes); nullopt when no naming convention matches.
