@@ -210,9 +210,11 @@ void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
   std::copy(ref.v.begin(), ref.v.end(), d->qvel);
   mj_kinematics(m, d);
   // A first frame whose lowest point is a little above the ground (mocap feet hover a few
-  // centimetres in stance) would start with a free fall: the body starts touching the ground.
+  // centimetres in stance) would start with a free fall, one below it (the floor is where the
+  // feet stand on average, sim.floor stance) with a penetration the solver pushes out at once:
+  // the body starts touching the ground.
   const double lowest = sim::LowestContactPoint(m, d);
-  if (m->nq >= 7 && m->jnt_type[0] == mjJNT_FREE && lowest > 0 && lowest < kStartDropMax) d->qpos[2] -= lowest;
+  if (m->nq >= 7 && m->jnt_type[0] == mjJNT_FREE && lowest < kStartDropMax) d->qpos[2] -= lowest;
   mj_forward(m, d);
 }
 

@@ -111,7 +111,7 @@ bool TouchesGroundWhileReferenceHigh(const mjModel* m, const mjData* d, const Re
 bool RootDrifted(const mjData* d, const RefStep& ref, double drift);
 
 // The initial state: the reference's first control step, velocities from it, lowered onto the
-// ground when it hovers less than kStartDropMax above it, mj_forward.
+// ground when it hovers less than kStartDropMax above it or sinks into it, mj_forward.
 void InitialState(const mjModel* m, const RefStep& ref, mjData* d);
 
 // The inputs of the next mj_step (time, qpos, qvel, act, warm start, controls, applied forces,

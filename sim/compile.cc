@@ -255,6 +255,9 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   const std::string supports = ReadString(n["supports"], f, "sim.supports");
   if (supports != "auto" && supports != "off") throw InputError(f, LineOf(n["supports"]), "expected sim.supports auto or off, got '" + supports + "'");
   p.supports = supports == "auto";
+  const std::string floor = ReadString(n["floor"], f, "sim.floor");
+  if (floor != "stance" && floor != "lowest") throw InputError(f, LineOf(n["floor"]), "expected sim.floor stance or lowest, got '" + floor + "'");
+  p.floor_at_stance = floor == "stance";
   return p;
 }
 
@@ -375,34 +378,47 @@ constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 
 
 }  // namespace
 
-std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion) {
+namespace {
+
+// Every colliding geom of the body sampled over the frames (at most about 6000, evenly spread),
+// after the compiled model's ground shift.
+struct GeomSample {
+  double low, x, y, ex, ey;  // lowest point; centre; horizontal half extents
+};
+struct MotionSamples {
+  std::vector<int> colliding;                   // geom ids
+  std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
+  std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
+  std::vector<double> body_low;                 // per sampled frame: the body's lowest point
+  int still_window = 1;                         // kStillWindow in sampled frames
+};
+
+MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) {
   const mjModel* m = c.model();
+  MotionSamples ms;
   const int n_frames = motion.num_frames();
   const int stride = std::max(1, n_frames / 6000);
   const int n = (n_frames + stride - 1) / stride;
-  const double dt = stride * motion.frame_time;
-  std::vector<int> feet, colliding;
+  ms.still_window = std::max(1, static_cast<int>(std::lround(kStillWindow / (stride * motion.frame_time))));
   for (int g = 0; g < m->ngeom; ++g) {
     if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
-    colliding.push_back(g);
+    ms.colliding.push_back(g);
+    bool foot = false;
     for (const SegmentInfo& seg : c.segments()) {
-      if (seg.body == m->geom_bodyid[g] && (seg.role == Role::kFoot || seg.role == Role::kToe)) feet.push_back(g);
+      foot |= seg.body == m->geom_bodyid[g] && (seg.role == Role::kFoot || seg.role == Role::kToe);
     }
+    ms.foot.push_back(foot);
   }
-  struct Sample {
-    double low, x, y, ex, ey;  // lowest point; centre; horizontal half extents
-  };
-  // Per frame: every colliding geom's sample, and the body's lowest point.
-  std::vector<std::vector<Sample>> samples(n, std::vector<Sample>(colliding.size()));
-  std::vector<double> body_low(n, INFINITY);
+  ms.frames.assign(n, std::vector<GeomSample>(ms.colliding.size()));
+  ms.body_low.assign(n, INFINITY);
   MjDataPtr data(mj_makeData(m));
   std::vector<double> qpos(m->nq);
   for (int i = 0; i < n; ++i) {
     c.PostureToQpos(motion.frames[static_cast<size_t>(i) * stride], i == 0 ? nullptr : qpos.data(), qpos.data());
     std::copy(qpos.begin(), qpos.end(), data->qpos);
     mj_kinematics(m, data.get());
-    for (size_t k = 0; k < colliding.size(); ++k) {
-      const int g = colliding[k];
+    for (size_t k = 0; k < ms.colliding.size(); ++k) {
+      const int g = ms.colliding[k];
       const double* xm = data->geom_xmat + 9 * g;
       const double* sz = m->geom_size + 3 * g;
       double ex = sz[0], ey = sz[0];
@@ -413,10 +429,61 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
         ex = std::abs(xm[0]) * sz[0] + std::abs(xm[1]) * sz[1] + std::abs(xm[2]) * sz[2];
         ey = std::abs(xm[3]) * sz[0] + std::abs(xm[4]) * sz[1] + std::abs(xm[5]) * sz[2];
       }
-      samples[i][k] = {GeomLowestPoint(m, data.get(), g), data->geom_xpos[3 * g], data->geom_xpos[3 * g + 1], ex, ey};
-      body_low[i] = std::min(body_low[i], samples[i][k].low);
+      ms.frames[i][k] = {GeomLowestPoint(m, data.get(), g), data->geom_xpos[3 * g], data->geom_xpos[3 * g + 1], ex, ey};
+      ms.body_low[i] = std::min(ms.body_low[i], ms.frames[i][k].low);
     }
   }
+  return ms;
+}
+
+// Whether foot geom k stands at sampled frame i: still over +-still_window (see kStillWindow)
+// and within kSupportTolerance of the body's lowest point.
+bool StandsAt(const MotionSamples& ms, int i, size_t k) {
+  const int w = ms.still_window;
+  if (!ms.foot[k] || i < w || i + w >= static_cast<int>(ms.frames.size())) return false;
+  const GeomSample& s = ms.frames[i][k];
+  if (s.low > ms.body_low[i] + kSupportTolerance) return false;
+  for (int j = i - w; j <= i + w; ++j) {
+    const GeomSample& o = ms.frames[j][k];
+    if (std::abs(o.low - s.low) >= kStillRise || std::hypot(o.x - s.x, o.y - s.y) >= kStillSlide) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+double FloorFromStances(std::vector<double> heights, int frames) {
+  if (heights.empty() || heights.size() < kFloorMinStanding * frames) return NAN;
+  std::sort(heights.begin(), heights.end());
+  const double low = heights[heights.size() / 20];
+  const auto band = std::upper_bound(heights.begin(), heights.end(), low + kFloorBand);
+  const auto first = heights.begin() + heights.size() / 20;
+  return first[(band - first - 1) / 2];
+}
+
+namespace {
+
+// Per sampled frame where a foot stands (StandsAt), the lowest standing foot's lowest point.
+std::vector<double> StandingHeights(const CompiledModel& c, const model::Motion& motion, int* sampled) {
+  const MotionSamples ms = SampleMotion(c, motion);
+  *sampled = static_cast<int>(ms.frames.size());
+  std::vector<double> out;
+  for (int i = 0; i < static_cast<int>(ms.frames.size()); ++i) {
+    double h = INFINITY;
+    for (size_t k = 0; k < ms.colliding.size(); ++k) {
+      if (StandsAt(ms, i, k)) h = std::min(h, ms.frames[i][k].low);
+    }
+    if (std::isfinite(h)) out.push_back(h);
+  }
+  return out;
+}
+
+}  // namespace
+
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion) {
+  const MotionSamples ms = SampleMotion(c, motion);
+  const int n = static_cast<int>(ms.frames.size());
+  using Sample = GeomSample;
   auto for_cells = [](const Sample& s, const std::function<void(int64_t)>& f) {
     const int64_t x0 = SupportCellIndex(s.x - s.ex), x1 = SupportCellIndex(s.x + s.ex);
     const int64_t y0 = SupportCellIndex(s.y - s.ey), y1 = SupportCellIndex(s.y + s.ey);
@@ -425,18 +492,10 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
     }
   };
   std::unordered_map<int64_t, double> stand;
-  const int w = std::max(1, static_cast<int>(std::lround(kStillWindow / dt)));
-  for (size_t k = 0; k < colliding.size(); ++k) {
-    if (std::find(feet.begin(), feet.end(), colliding[k]) == feet.end()) continue;
-    for (int i = w; i + w < n; ++i) {
-      const Sample& s = samples[i][k];
-      if (s.low < kSupportMin || s.low > body_low[i] + kSupportTolerance) continue;
-      bool still = true;
-      for (int j = i - w; j <= i + w && still; ++j) {
-        const Sample& o = samples[j][k];
-        still = std::abs(o.low - s.low) < kStillRise && std::hypot(o.x - s.x, o.y - s.y) < kStillSlide;
-      }
-      if (!still) continue;
+  for (size_t k = 0; k < ms.colliding.size(); ++k) {
+    for (int i = 0; i < n; ++i) {
+      const Sample& s = ms.frames[i][k];
+      if (s.low < kSupportMin || !StandsAt(ms, i, k)) continue;
       for_cells(s, [&](int64_t key) {
         auto [it, fresh] = stand.emplace(key, s.low);
         if (!fresh) it->second = std::min(it->second, s.low);
@@ -447,7 +506,7 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   // The lowest point any colliding geom reached over each cell, in any frame.
   std::unordered_map<int64_t, double> reached;
   for (int i = 0; i < n; ++i) {
-    for (const Sample& s : samples[i]) {
+    for (const Sample& s : ms.frames[i]) {
       for_cells(s, [&](int64_t key) {
         auto [it, fresh] = reached.emplace(key, s.low);
         if (!fresh) it->second = std::min(it->second, s.low);
@@ -1094,13 +1153,17 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.actuator_adr = mj_name2id(m, mjOBJ_ACTUATOR, an.c_str());
   }
 
-  // Ground shift: the lowest point any contact geom reaches over the clip (at most 500 evenly
-  // spread frames, the first included) touches z = 0. The first frame alone would put a clip that
-  // starts in the air (mid-jump, a cartwheel) on the ground and push its later frames below it. A
-  // 10th percentile of the frames' lowest points was tried: it starts fewer clips in the air but
-  // presses stance frames into the floor (the assisted Bandai dance then "fell" at 44.7 s); a
-  // hovering first frame is instead lowered onto the ground when the simulation starts
-  // (control/ InitialState).
+  // Ground shift. First the lowest point any contact geom reaches over the clip (at most 500
+  // evenly spread frames, the first included) touches z = 0. The first frame alone would put a clip
+  // that starts in the air (mid-jump, a cartwheel) on the ground and push its later frames below
+  // it. A 10th percentile of all frames' lowest points was tried: it presses stance frames into the
+  // floor (the assisted Bandai dance then "fell" at 44.7 s). Then (sim.floor stance) the floor
+  // rises to where the feet stand (FloorFromStances): mocap stance feet hover a few centimetres
+  // above a clip's lowest point (a foot sunk once, a toe dipping at push-off; SFU's walk stands at
+  // 4.5 cm, CMU 01_01 at 2.4 cm), and a simulated body that stands lower than its reference all
+  // clip long is that far off in every joint (SFU 0005 sampling: mpjpe 0.079 -> 0.035 m, fair1
+  // 0.073 -> 0.046). A first frame hovering a little above the floor is lowered onto it, one
+  // sunk into it lifted, when the simulation starts (control/ InitialState).
   c.ground_shift_ = 0.0;
   MjDataPtr data(mj_makeData(m));
   double lowest = INFINITY;
@@ -1116,6 +1179,12 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
+  if (physics.floor_at_stance && has_frames && std::isfinite(lowest)) {
+    int sampled = 0;
+    std::vector<double> heights = StandingHeights(c, *motion, &sampled);
+    const double floor = FloorFromStances(std::move(heights), sampled);
+    if (std::isfinite(floor)) c.ground_shift_ -= floor;
+  }
 
   // Supports: boxes under the places where the motion stands still above the floor (see
   // InferSupports); the model is loaded again with them (world geoms: no body, joint or actuator

@@ -46,6 +46,9 @@ struct PhysicsOptions {
   // Supports the motion stood on above the floor (a step, a platform), inferred from the frames
   // and added as boxes (sim.supports auto); off: the floor only.
   bool supports = true;
+  // Where the frames' floor is (sim.floor): true: the height the feet stand at (FloorFromStances);
+  // false: the lowest point any frame reaches.
+  bool floor_at_stance = true;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
@@ -163,6 +166,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
 // Supports the frames stand on above the floor (sim.supports; see compile.cc): top height per
 // kSupportCell cell, for a compiled model with its ground shift. Empty when there are none.
 std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion);
+
+// The floor under frames whose feet stand at `heights` (m; the lowest point of the still feet,
+// one per frame where a foot stands, see compile.cc): the median of those within kFloorBand of
+// their 5th percentile (a platform stood on later, a foot sunk for a moment, do not move it).
+// NaN when they cover less than kFloorMinStanding of the clip.
+inline constexpr double kFloorBand = 0.03, kFloorMinStanding = 0.1;
+double FloorFromStances(std::vector<double> heights, int frames);
 
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
 // kinematics in `d`.

@@ -180,7 +180,9 @@ TEST(Sampling, SurvivorsAreDeterministicAndReplayTheirLineExactly) {
 
 TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   // A root drift limit of 1 mm makes every sample fall, so every window is backed up to its limit
-  // of 3 attempts; with backtrack_samples 2 those searches draw 2, 4 and 8 times the samples.
+  // of 3 attempts; with backtrack_samples 2 those searches draw 2, 4 and 8 times the samples (14/3
+  // as many; a rollout ends at its fall, so the steps grow less and by an amount that depends on
+  // how soon the samples fall).
   const model::Clip clip = ShortWalk(0.3);
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "fall.root_drift=0.001");
@@ -191,7 +193,7 @@ TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   const TrackResult c = Track(clip, more, Threads(2));
   ASSERT_GT(a.report["backtracks"].get<int>(), 0) << a.report.dump(2);
   EXPECT_EQ(a.report["backtracks"], b.report["backtracks"]);
-  EXPECT_GT(b.report["rollout_steps"].get<long>(), 2 * a.report["rollout_steps"].get<long>());
+  EXPECT_GT(b.report["rollout_steps"].get<long>(), 1.5 * a.report["rollout_steps"].get<long>());
   EXPECT_EQ(Bvh(clip, b), Bvh(clip, c));
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }

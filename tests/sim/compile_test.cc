@@ -405,6 +405,53 @@ TEST(Compile, NoSupportsUnderJumpsOrTheFloor) {
   EXPECT_EQ(Compile(still.skeleton, still.units, DefaultCharacter(), DefaultPhysics(), &still.motion).num_support_cells(), 0);
 }
 
+TEST(Compile, FloorFromStancesIsTheFeetsUsualHeight) {
+  // 100 standing frames: 3 with a foot sunk 4 cm, 60 at 4 cm +- 5 mm, 37 on a platform at 0.2 m.
+  std::vector<double> h;
+  for (int i = 0; i < 3; ++i) h.push_back(0.0);
+  for (int i = 0; i < 60; ++i) h.push_back(0.04 + 0.005 * std::sin(i));
+  for (int i = 0; i < 37; ++i) h.push_back(0.2);
+  EXPECT_NEAR(FloorFromStances(h, 100), 0.04, 0.001);
+  // Standing in fewer than a tenth of the frames: no floor from them.
+  EXPECT_TRUE(std::isnan(FloorFromStances(h, 1001)));
+  EXPECT_TRUE(std::isnan(FloorFromStances({}, 10)));
+}
+
+TEST(Compile, TheFloorIsWhereTheFeetStand) {
+  // Feet hovering 4 cm above the clip's lowest point while they stand (a capture's floor
+  // calibration), but for 50 ms where the body sinks to it, then 0.8 s on a 0.2 m step. sim.floor
+  // stance: the feet stand on the floor (z = 0) and the step is 0.2 m above it; lowest: they
+  // hover 4 cm above it.
+  const model::Clip clip = MovedStand(2.0, [](double t) {
+    if (t >= 1.2) return Eigen::Vector3d(0.6, 0, 0.24);
+    return Eigen::Vector3d(0, 0, t > 0.5 && t < 0.55 ? 0.0 : 0.04);
+  });
+  auto foot_low = [&](const CompiledModel& c, const model::Posture& p) {
+    MjDataPtr d(mj_makeData(c.model()));
+    c.PostureToQpos(p, nullptr, d->qpos);
+    mj_kinematics(c.model(), d.get());
+    double low = INFINITY;
+    for (int g = 0; g < c.model()->ngeom; ++g) {
+      for (const SegmentInfo& seg : c.segments()) {
+        if (seg.body == c.model()->geom_bodyid[g] && seg.body > 0 && seg.role == Role::kFoot) low = std::min(low, GeomLowestPoint(c.model(), d.get(), g));
+      }
+    }
+    return low;
+  };
+  const CompiledModel stance = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  EXPECT_NEAR(foot_low(stance, clip.motion.frames[30]), 0.0, 1e-3);
+  EXPECT_NEAR(foot_low(stance, clip.motion.frames.back()), 0.2, 1e-3);
+  ASSERT_GT(stance.num_support_cells(), 0);
+  MjDataPtr d(mj_makeData(stance.model()));
+  stance.PostureToQpos(clip.motion.frames.back(), nullptr, d->qpos);
+  mj_kinematics(stance.model(), d.get());
+  EXPECT_NEAR(stance.SupportHeight(d->qpos[0], d->qpos[1]), 0.2, 0.01);
+  PhysicsOptions lowest = DefaultPhysics();
+  lowest.floor_at_stance = false;
+  const CompiledModel low = Compile(clip.skeleton, clip.units, DefaultCharacter(), lowest, &clip.motion);
+  EXPECT_NEAR(foot_low(low, clip.motion.frames[30]), 0.04, 1e-3);
+}
+
 }  // namespace
 }  // namespace charsim::sim
 
