@@ -121,7 +121,7 @@ control:
        finger: 0, thigh: 0.15, shin: 0.15, foot: 0.15, toe: 0, other: 0}
     weights:                 # cost per scored step (75 Hz); errors squared
       pose: 1                # mean over actuated DoFs, rad²
-      root: 10               # root position, m²
+      root: 30               # root position, m²
       root_rotation: 2       # root orientation angle, rad²
       com: 10                # centre of mass position, m²
       com_velocity: 1        # centre of mass velocity, (m/s)²

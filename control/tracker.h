@@ -87,7 +87,7 @@ struct SamplingConfig {
   double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)
   // With base id: spreads of corrections of the root's target position (m) and orientation (rad).
   double sigma_root_position = 0, sigma_root_rotation = 0;
-  double w_pose = 1, w_root = 10, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
+  double w_pose = 1, w_root = 30, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
          w_effort = 0.01, w_correction = 1;
 };
 

@@ -1161,7 +1161,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // rises to where the feet stand (FloorFromStances): mocap stance feet hover a few centimetres
   // above a clip's lowest point (a foot sunk once, a toe dipping at push-off; SFU's walk stands at
   // 4.5 cm, CMU 01_01 at 2.4 cm), and a simulated body that stands lower than its reference all
-  // clip long is that far off in every joint (SFU 0005 sampling: mpjpe 0.079 -> 0.035 m, fair1
+  // clip long is that far off in every joint (SFU 0005 sampling: mpjpe 0.079 -> 0.037 m, fair1
   // 0.073 -> 0.046). A first frame hovering a little above the floor is lowered onto it, one
   // sunk into it lifted, when the simulation starts (control/ InitialState).
   c.ground_shift_ = 0.0;
