@@ -15,9 +15,10 @@ sim:
   tolerance: 1.0e-8          # the solver stops early below this relative improvement
   gravity: -9.81             # m/s², along the world's up axis
   ground: true               # add a ground plane at height 0
-  floor: stance              # where the frames' floor is (height 0): stance: the height the feet stand at
+  floor: auto                # where the frames' floor is (height 0): stance: the height the feet stand at
                              #   (median of the still feet's lowest points near the lowest ones; mocap
                              #   feet hover or sink a few cm) | lowest: the lowest point any frame reaches
+                             #   | auto: stance for the sampling tracker, lowest for the others
   supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
                              #   platform the actor stood on); off: the floor only
 

@@ -256,8 +256,10 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   if (supports != "auto" && supports != "off") throw InputError(f, LineOf(n["supports"]), "expected sim.supports auto or off, got '" + supports + "'");
   p.supports = supports == "auto";
   const std::string floor = ReadString(n["floor"], f, "sim.floor");
-  if (floor != "stance" && floor != "lowest") throw InputError(f, LineOf(n["floor"]), "expected sim.floor stance or lowest, got '" + floor + "'");
-  p.floor_at_stance = floor == "stance";
+  if (floor != "auto" && floor != "stance" && floor != "lowest") {
+    throw InputError(f, LineOf(n["floor"]), "expected sim.floor auto, stance or lowest, got '" + floor + "'");
+  }
+  p.floor_at_stance = floor == "stance" || (floor == "auto" && sampling);
   return p;
 }
 

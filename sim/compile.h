@@ -47,7 +47,9 @@ struct PhysicsOptions {
   // and added as boxes (sim.supports auto); off: the floor only.
   bool supports = true;
   // Where the frames' floor is (sim.floor): true: the height the feet stand at (FloorFromStances);
-  // false: the lowest point any frame reaches.
+  // false: the lowest point any frame reaches. sim.floor auto: stance for the sampling tracker
+  // (the body stands on its own feet), lowest for the others (their root may be held at the
+  // reference's, and feet the reference sinks into the floor cannot follow it).
   bool floor_at_stance = true;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,

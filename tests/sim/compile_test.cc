@@ -438,7 +438,12 @@ TEST(Compile, TheFloorIsWhereTheFeetStand) {
     }
     return low;
   };
-  const CompiledModel stance = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  // sim.floor auto: stance for the sampling tracker, lowest for the others.
+  EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).floor_at_stance);
+  EXPECT_FALSE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", false).floor_at_stance);
+  PhysicsOptions at_stance = DefaultPhysics();
+  at_stance.floor_at_stance = true;
+  const CompiledModel stance = Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion);
   EXPECT_NEAR(foot_low(stance, clip.motion.frames[30]), 0.0, 1e-3);
   EXPECT_NEAR(foot_low(stance, clip.motion.frames.back()), 0.2, 1e-3);
   ASSERT_GT(stance.num_support_cells(), 0);
