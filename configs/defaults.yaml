@@ -112,6 +112,8 @@ control:
     elites: 6                # best samples whose mean and spread seed the next iteration
     screen: 1.0              # fraction of samples (by their cost over the window) rolled on through the
                              #   look-ahead; the rest are dropped (at least `elites` go on)
+    prune: true              # stop a rollout once its cost passes what every elite's and survivor's cost
+                             #   is known to be under; exact: the same choices and bits as false, fewer steps
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
     backtrack_samples: 2     # and their samples multiply by this each time (1: the same samples)

@@ -73,6 +73,17 @@ struct Worker {
   bool have_prev = false;  // prev_com holds the last scored step (a rollout continues from it)
 };
 
+// How a rollout is scored beyond its span.
+struct RolloutScoring {
+  long penalty_end = 0;  // a fall's penalty counts the scored steps left to here (0: the rollout's end)
+  bool id_law = false;   // mixed base: run the id law
+  double cost0 = 0;      // the cost so far (a rollout continued): the sum goes on from it
+  // The rollout stops as soon as its cost (a sum of non-negative terms, so it only grows)
+  // exceeds this: it returns infinity and sets *pruned.
+  double prune_above = std::numeric_limits<double>::infinity();
+  bool* pruned = nullptr;
+};
+
 struct Search {
   const sim::CompiledModel& compiled;
   const mjModel* m;
@@ -93,13 +104,14 @@ struct Search {
   // `window_start` and holding `next` after it. Returns the cost; sets *fell.
   // A fall's penalty counts the scored steps left to `penalty_end` (the horizon; 0: k_end).
   double Rollout(Worker& w, long window_start, long k_begin, long k_end, long phys_end, const std::vector<double>& prev,
-                 const std::vector<double>& next, bool score, bool* fell, long* steps, long penalty_end = 0, bool id_law = false) const {
-    if (penalty_end <= 0) penalty_end = k_end;
-    w.active = id_law && w.controller_id ? w.controller_id.get() : w.controller.get();
+                 const std::vector<double>& next, bool score, bool* fell, long* steps, const RolloutScoring& scoring = {}) const {
+    const long penalty_end = scoring.penalty_end > 0 ? scoring.penalty_end : k_end;
+    const double prune_above = scoring.prune_above;
+    w.active = scoring.id_law && w.controller_id ? w.controller_id.get() : w.controller.get();
     mjData* d = w.data.get();
     Controller& ctl = *w.active;
     const int dims = static_cast<int>(dofs.size());
-    double cost = 0;
+    double cost = scoring.cost0;
     *fell = false;
     const long i_begin = k_begin * control_every;
     const long i_end = std::min(k_end * control_every, phys_end);
@@ -124,6 +136,12 @@ struct Search {
           if (k % kGeometryEvery == 0) {
             cost += StepCost(w, ref, w.have_prev);
             w.have_prev = true;
+            if (cost > prune_above) {
+              *scoring.pruned = true;
+              mj_step2(m, d);
+              *steps += i - i_begin + 1;
+              return std::numeric_limits<double>::infinity();
+            }
           }
         }
       }
@@ -295,6 +313,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     // Screening: the state at the window's end and the scoring's memory, to continue from.
     SimState mid;
     Vector3d prev_com, prev_ref_com;
+    bool have_prev = false;
   };
   auto parallel = [&](const std::function<void(int)>& f) {
     if (threads == 1) {
@@ -306,6 +325,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     }
   };
   std::vector<Candidate> cand;
+  std::vector<long> pruned_count(threads, 0);
   long w = 0;
   while (w < n_windows) {
     ++out.window_searches;
@@ -360,51 +380,99 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       // its sample's own slot and depends on nothing of the worker's (each rollout loads its
       // start state), so which worker ran a sample does not change a bit.
       std::vector<long> steps(threads, 0);
-      const long k_screen = keep < per ? std::min(k0 + s.window_steps, k_end) : k_end;
-      std::atomic<int> next_sample{0};
-      parallel([&](int t) {
-        for (int j = next_sample++; j < total; j = next_sample++) {
-          Worker& wk = workers[t];
-          const Node& node = nodes[cand[j].node];
-          node.state->Load(m, wk.data.get());
-          wk.have_prev = false;
-          cand[j].cost = s.Rollout(wk, k0, k0, k_screen, std::numeric_limits<long>::max(), node.knot, cand[j].c, true, &cand[j].fell, &steps[t], k_end,
-                                   cand[j].id);
-          if (k_screen < k_end && !cand[j].fell) {
-            cand[j].mid.Save(m, wk.data.get());
-            cand[j].prev_com = wk.prev_com;
-            cand[j].prev_ref_com = wk.prev_ref_com;
-          }
-        }
-      });
-      if (k_screen < k_end) {
-        // Per survivor, the best `keep` by their window cost (ties by index) go on; the rest are out.
-        std::vector<int> go;
-        for (int n = 0; n < n_nodes; ++n) {
-          std::vector<int> first(per);
-          std::iota(first.begin(), first.end(), n * per);
-          std::stable_sort(first.begin(), first.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
-          for (int r = 0; r < per; ++r) {
-            const int j = first[r];
-            if (r < keep && !cand[j].fell) go.push_back(j);
-            else if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
-          }
-        }
-        std::atomic<size_t> next_go{0};
+      // Screening (screen < 1): every sample is rolled out over the window, and only the best
+      // `keep` of each survivor's by that cost roll on through the look-ahead. Otherwise each
+      // sample is rolled out whole, with pruning (exact: the same choices as without): the
+      // first `ne` samples of each survivor go first; then the rest, each stopped as soon as its
+      // running cost (a sum of non-negative terms) passes both the ne-th best cost of its
+      // survivor's first ones and the `survivors`-th best of all first ones that did not fall.
+      // Such a sample can be neither an elite nor a next survivor, and ranks after them whatever
+      // its cost. The thresholds come from a fixed set of samples, so what is pruned does not
+      // depend on the threads.
+      const long k_window = std::min(k0 + s.window_steps, k_end);
+      const bool screening = keep < per && k_window < k_end;
+      // Rolls the samples in `list` in parallel from their survivor's state (from_start; to the
+      // window's end when screening), or on from the window's end.
+      auto roll = [&](const std::vector<int>& list, bool from_start, const std::vector<double>& prune_above) {
+        std::atomic<size_t> next_sample{0};
         parallel([&](int t) {
-          for (size_t g = next_go++; g < go.size(); g = next_go++) {
-            const int j = go[g];
+          for (size_t g = next_sample++; g < list.size(); g = next_sample++) {
+            const int j = list[g];
             Worker& wk = workers[t];
-            cand[j].mid.Load(m, wk.data.get());
-            wk.prev_com = cand[j].prev_com;
-            wk.prev_ref_com = cand[j].prev_ref_com;
-            wk.have_prev = true;
-            cand[j].cost += s.Rollout(wk, k0, k_screen, k_end, std::numeric_limits<long>::max(), nodes[cand[j].node].knot, cand[j].c, true, &cand[j].fell,
-                                      &steps[t], 0, cand[j].id);
+            const Node& node = nodes[cand[j].node];
+            RolloutScoring scoring;
+            scoring.penalty_end = k_end;
+            scoring.id_law = cand[j].id;
+            bool pruned = false;
+            if (!prune_above.empty()) {
+              scoring.prune_above = prune_above[cand[j].node];
+              scoring.pruned = &pruned;
+            }
+            if (from_start) {
+              node.state->Load(m, wk.data.get());
+              wk.have_prev = false;
+            } else {
+              cand[j].mid.Load(m, wk.data.get());
+              wk.prev_com = cand[j].prev_com;
+              wk.prev_ref_com = cand[j].prev_ref_com;
+              wk.have_prev = cand[j].have_prev;
+              scoring.cost0 = cand[j].cost;
+            }
+            cand[j].cost = s.Rollout(wk, k0, from_start ? k0 : k_window, from_start && screening ? k_window : k_end, std::numeric_limits<long>::max(),
+                                     node.knot, cand[j].c, true, &cand[j].fell, &steps[t], scoring);
+            if (pruned) ++pruned_count[t];
+            if (from_start && screening && !cand[j].fell) {
+              cand[j].mid.Save(m, wk.data.get());
+              cand[j].prev_com = wk.prev_com;
+              cand[j].prev_ref_com = wk.prev_ref_com;
+              cand[j].have_prev = wk.have_prev;
+            }
           }
         });
+      };
+      if (screening) {
+        std::vector<int> all(total), go;
+        std::iota(all.begin(), all.end(), 0);
+        roll(all, true, {});
+        for (int n = 0; n < n_nodes; ++n) {
+          std::vector<int> order(per);
+          std::iota(order.begin(), order.end(), n * per);
+          std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+          for (int r = 0; r < per; ++r) {
+            const int j = order[r];
+            if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
+            else if (!cand[j].fell) go.push_back(j);
+          }
+        }
+        roll(go, false, {});
+      } else {
+        std::vector<int> first, rest;
+        for (int j = 0; j < total; ++j) (j % per < ne || !sc.prune ? first : rest).push_back(j);
+        roll(first, true, {});
+        if (!rest.empty()) {
+          auto nth_best = [](std::vector<double> v, int n) {
+            if (static_cast<int>(v.size()) < n) return std::numeric_limits<double>::infinity();
+            std::nth_element(v.begin(), v.begin() + (n - 1), v.end());
+            return v[n - 1];
+          };
+          std::vector<double> costs;
+          std::vector<std::vector<double>> own(n_nodes);
+          for (int j : first) {
+            if (cand[j].fell) continue;
+            costs.push_back(cand[j].cost);
+            own[cand[j].node].push_back(cand[j].cost);
+          }
+          const double global = nth_best(costs, survivors);
+          std::vector<double> prune_above(n_nodes);
+          for (int n = 0; n < n_nodes; ++n) prune_above[n] = std::max(global, nth_best(own[n], ne));
+          roll(rest, true, prune_above);
+        }
       }
       for (long n : steps) out.rollout_steps += n;
+      for (long& n : pruned_count) {
+        out.pruned_rollouts += n;
+        n = 0;
+      }
       for (const Candidate& c : cand) {
         pool.emplace_back();
         Candidate& p = pool.back();
@@ -466,7 +534,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
         nodes[c.node].state->Load(m, wk.data.get());
         bool fell_commit = false;
         wk.have_prev = false;
-        s.Rollout(wk, k0, k0, k_commit, n_steps, nodes[c.node].knot, c.c, false, &fell_commit, &commit_steps[t], 0, c.id);
+        RolloutScoring scoring;
+        scoring.id_law = c.id;
+        s.Rollout(wk, k0, k0, k_commit, n_steps, nodes[c.node].knot, c.c, false, &fell_commit, &commit_steps[t], scoring);
         Node& nd = next[i];
         nd.parent = c.node;
         nd.knot = c.c;

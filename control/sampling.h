@@ -18,6 +18,7 @@ struct SamplingOutcome {
   int window_searches = 0;      // windows searched, backtracks included
   int backtracks = 0;
   long rollout_steps = 0;       // physics steps of all rollouts
+  long pruned_rollouts = 0;     // rollouts stopped early: their cost had passed every elite's
   double cost_final = 0;        // mean cost per scored step of the committed run
   int failed_windows = 0;       // committed windows whose best sample still fell
   std::vector<double> qpos_end, qvel_end;  // the committed final state, to check the replay

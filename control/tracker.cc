@@ -174,6 +174,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (sc.elites > sc.samples) throw InputError(f, LineOf(sn["elites"]), "expected control.sampling.elites <= samples");
   sc.screen = ReadDouble(sn["screen"], f, "control.sampling.screen");
   if (!(sc.screen > 0 && sc.screen <= 1)) throw InputError(f, LineOf(sn["screen"]), fmt::format("expected control.sampling.screen in (0, 1], got {}", sc.screen));
+  sc.prune = ReadBool(sn["prune"], f, "control.sampling.prune");
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
   sc.survivors = whole("survivors", 1, 1000);
@@ -482,6 +483,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
     r["backtracks"] = sampling->backtracks;
     r["failed_windows"] = sampling->failed_windows;
     r["rollout_steps"] = sampling->rollout_steps;
+    r["pruned_rollouts"] = sampling->pruned_rollouts;
     r["cost_final"] = sampling->cost_final;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);

@@ -78,6 +78,7 @@ struct SamplingConfig {
   double window = 0.1, lookahead = 0.3;  // s
   int samples = 24, iterations = 2, elites = 6;
   double screen = 1.0;  // fraction of samples continued past the window into the look-ahead
+  bool prune = true;    // stop rollouts that can be neither elites nor survivors (changes no choice)
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
   int backtrack_samples = 2;  // a backed-up window's samples multiply by this per attempt

@@ -87,12 +87,38 @@ TEST(Sampling, TheLookAheadEndsWithTheClip) {
   // the default 1/600 s), and the commit the window once more. A look-ahead past the end would
   // add 12 x 60 steps.
   const model::Clip clip = ShortWalk(0.1);
-  const TrackResult r = Track(clip, SmallSearch());
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "control.sampling.prune=false");  // every rollout runs to its end
+  const TrackResult r = Track(clip, config);
   ASSERT_EQ(r.report["windows"].get<int>(), 1) << r.report.dump(2);
   ASSERT_EQ(r.report["backtracks"].get<int>(), 0);
   ASSERT_EQ(r.report["timestep_s"].get<double>(), 1.0 / 600);  // sim.timestep auto, sampling
   ASSERT_EQ(r.report["sim_steps"].get<long>(), 60);
   EXPECT_EQ(r.report["rollout_steps"].get<long>(), 12L * 60 + 60);
+}
+
+TEST(Sampling, PruningChangesNoBitAndRollsOutLess) {
+  // Pruned rollouts could be neither elites nor survivors: the same choices, the same bits, for
+  // any thread count; fewer physics steps. The default search (survivors 3, so each survivor's
+  // elites and the global survivors both bound), shortened.
+  const model::Clip clip = ShortWalk(0.6);
+  YAML::Node config = DefaultConfig();
+  for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=12", "control.sampling.elites=4", "control.sampling.lookahead=0.2"}) {
+    SetConfigValue(config, s);
+  }
+  YAML::Node whole = YAML::Clone(config);
+  SetConfigValue(whole, "control.sampling.prune=false");
+  const TrackResult pruned = Track(clip, config, Threads(2));
+  const TrackResult pruned_one = Track(clip, config, Threads(1));
+  const TrackResult full = Track(clip, whole, Threads(2));
+  EXPECT_EQ(Bvh(clip, pruned), Bvh(clip, full));
+  EXPECT_EQ(Bvh(clip, pruned_one), Bvh(clip, full));
+  EXPECT_EQ(pruned.report["cost_final"], full.report["cost_final"]);
+  EXPECT_EQ(pruned.report["rollout_steps"], pruned_one.report["rollout_steps"]);
+  EXPECT_EQ(pruned.report["pruned_rollouts"], pruned_one.report["pruned_rollouts"]);
+  EXPECT_EQ(full.report["pruned_rollouts"].get<long>(), 0);
+  EXPECT_GT(pruned.report["pruned_rollouts"].get<long>(), 0);
+  EXPECT_LT(pruned.report["rollout_steps"].get<long>(), full.report["rollout_steps"].get<long>());
 }
 
 TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
