@@ -252,6 +252,11 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
       kd_[3 + k] = tc.assist.kd_rotation;
     }
   }
+  damping_ = Eigen::VectorXd::Zero(nv);
+  if (!compiled.controller_damping().empty()) {
+    if (tc.tracker == TrackerKind::kPd || LawIsId(tc)) throw std::logic_error("joint damping in the controller needs the stable PD law");
+    for (int dof = 0; dof < nv; ++dof) damping_[dof] = compiled.controller_damping()[dof];
+  }
   perr_.resize(nv);
   b_.resize(nv);
   qdd_.resize(nv);
@@ -593,6 +598,10 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
   } else {
     // Stable PD (Tan, Liu, Turk 2011): (M + dt Kd) qdd = -Kp (e + dt qd) - Kd (qd - qd_ref) - C + passive,
     // tau = -Kp (e + dt qd) - Kd (qd + dt qdd - qd_ref). Root rows carry gains only when assisted.
+    // Joint damping B (sim.damping controller) is taken implicitly the same way: B joins Kd in
+    // M + dt (Kd + B), -B qd joins the right side, and -B (qd + dt qdd) is applied as a passive
+    // generalized force (qfrc_applied), outside the muscles' strength; MuJoCo's integrator
+    // then has no damping to factor a second matrix for.
     // M + dt Kd (+ the contact penalty) keeps the sparsity of MuJoCo's tree-structured mass
     // matrix, so it is factored by mj_factorM in place of qM and the original factor restored.
     // mj_factorM and mj_solveM work on d->qM, d->qLD, d->qLDiagInv and d->qLDiagSqrtInv: point
@@ -609,9 +618,10 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     double max_diag = 0;
     for (int dof = 0; dof < nv; ++dof) {
       max_diag = std::max(max_diag, d->qM[m->dof_Madr[dof]]);
-      d->qM[m->dof_Madr[dof]] += dt * kd_[dof];
+      d->qM[m->dof_Madr[dof]] += dt * (kd_[dof] + damping_[dof]);
       const double pe = perr_[dof] + dt * d->qvel[dof];
-      b_[dof] = -kp_[dof] * pe - kd_[dof] * (d->qvel[dof] - v_ref[dof]) - d->qfrc_bias[dof] + d->qfrc_passive[dof] + tau_ff_[dof];
+      b_[dof] = -kp_[dof] * pe - kd_[dof] * (d->qvel[dof] - v_ref[dof]) - damping_[dof] * d->qvel[dof] - d->qfrc_bias[dof] + d->qfrc_passive[dof] +
+                tau_ff_[dof];
     }
     // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
     // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin
@@ -660,6 +670,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     d->qLDiagSqrtInv = saved_LDiagSqrtInv;
     for (int dof = 0; dof < nv; ++dof) {
       tau_[dof] = -kp_[dof] * (perr_[dof] + dt * d->qvel[dof]) - kd_[dof] * (d->qvel[dof] + dt * qdd_[dof] - v_ref[dof]) + tau_ff_[dof];
+      if (damping_[dof] > 0) d->qfrc_applied[dof] = -damping_[dof] * (d->qvel[dof] + dt * qdd_[dof]);
     }
   }
   if (config_.support.enabled && !law_id_) AddSupport(d, ref);

@@ -152,6 +152,7 @@ class Controller {
   const mjModel* m_;
   TrackConfig config_;
   Eigen::VectorXd kp_, kd_, strength_;
+  Eigen::VectorXd damping_;  // joint damping inside the stable PD step (sim.damping controller), else zero
   std::vector<int> act_dof_, dof_qpos_;
   std::vector<bool> dof_ball_;
   Eigen::VectorXd perr_, b_, qdd_, tau_, tau_ff_;

@@ -75,7 +75,9 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   TrackConfig c;
   const YAML::Node ctl = config["control"];
   const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
-  c.physics = sim::ReadPhysicsOptions(config["sim"], f, tracker == "sampling");
+  const YAML::Node base_node = ctl["sampling"]["base"];
+  const bool stable_pd = tracker == "spd" || (tracker == "sampling" && base_node && base_node.IsScalar() && base_node.Scalar() == "spd");
+  c.physics = sim::ReadPhysicsOptions(config["sim"], f, tracker == "sampling", stable_pd);
   c.character = sim::ReadCharacterConfig(config["character"], f);
   if (tracker == "pd") c.tracker = TrackerKind::kPd;
   else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;

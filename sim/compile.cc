@@ -226,7 +226,7 @@ double LowestContactPoint(const mjModel* m, const mjData* d) {
   return lowest;
 }
 
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, bool sampling) {
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, bool sampling, bool stable_pd) {
   PhysicsOptions p;
   if (n["timestep"] && n["timestep"].IsScalar() && n["timestep"].Scalar() == "auto") {
     p.timestep = sampling ? kAutoTimestepSampling : kAutoTimestep;
@@ -260,6 +260,14 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
     throw InputError(f, LineOf(n["floor"]), "expected sim.floor auto, stance or lowest, got '" + floor + "'");
   }
   p.floor_at_stance = floor == "stance" || (floor == "auto" && sampling);
+  const std::string damping = ReadString(n["damping"], f, "sim.damping");
+  if (damping != "controller" && damping != "integrator") {
+    throw InputError(f, LineOf(n["damping"]), "expected sim.damping integrator or controller, got '" + damping + "'");
+  }
+  if (damping == "controller" && !stable_pd) {
+    throw InputError(f, LineOf(n["damping"]), "sim.damping controller needs the stable PD law (control.tracker spd, or sampling with base spd)");
+  }
+  p.damping_in_controller = damping == "controller";
   return p;
 }
 
@@ -1140,6 +1148,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       throw InputError(skeleton.segments()[0].name, 0, "MuJoCo rejected the compiled model: " + error);
     }
     c.model_.reset(loaded);
+    if (physics.damping_in_controller) {
+      c.controller_damping_.assign(loaded->dof_damping, loaded->dof_damping + loaded->nv);
+      std::fill(loaded->dof_damping, loaded->dof_damping + loaded->nv, 0.0);
+    }
   };
   load(x);
   const mjModel* m = c.model_.get();

@@ -51,11 +51,17 @@ struct PhysicsOptions {
   // (the body stands on its own feet), lowest for the others (their root may be held at the
   // reference's, and feet the reference sinks into the floor cannot follow it).
   bool floor_at_stance = true;
+  // Where joint damping acts (sim.damping): true: inside the controller's stable PD step (the
+  // compiled model's dof_damping is zeroed after loading and kept in controller_damping());
+  // false (default): MuJoCo's Euler integrator, implicitly, at the price of a second
+  // factorization of the mass matrix every step.
+  bool damping_in_controller = false;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
 // each control step then costs a physics step in two, not in one).
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config", bool sampling = false);
+// `stable_pd`: the control law is stable PD (only then may sim.damping be controller).
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config", bool sampling = false, bool stable_pd = false);
 
 // How one skeleton joint is simulated.
 struct JointDofs {
@@ -101,6 +107,9 @@ class CompiledModel {
   const Eigen::Matrix3d& R_WF() const { return R_WF_; }
   // World height added to every posture so that the lowest point the clip reaches touches the ground.
   double ground_shift() const { return ground_shift_; }
+  // Per DoF (nv), the joint damping (N·m·s/rad) the controller applies (sim.damping controller;
+  // the model's own dof_damping is then zero); empty when MuJoCo's integrator applies it.
+  const std::vector<double>& controller_damping() const { return controller_damping_; }
   // Total DoF of the actuated joints (nu).
   int num_actuators() const { return model_->nu; }
   // The inferred supports (sim.supports): the top height (world m) of the support under (x, y),
@@ -139,6 +148,7 @@ class CompiledModel {
   Eigen::Matrix3d R_WF_ = Eigen::Matrix3d::Identity();
   Eigen::Quaterniond q_WF_ = Eigen::Quaterniond::Identity();
   double ground_shift_ = 0.0;
+  std::vector<double> controller_damping_;
   std::unordered_map<int64_t, double> supports_;  // SupportKey(cell) -> top height
   int support_boxes_ = 0;
 };

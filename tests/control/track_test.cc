@@ -119,6 +119,39 @@ TEST(Track, PlainPdAtTheSameGainsIsTracked) {
   EXPECT_EQ(r.report["tracker"], "pd");
 }
 
+TEST(Track, JointDampingInTheStablePdStepActsAsTheIntegratorsDoes) {
+  // sim.damping controller takes joint damping out of MuJoCo's implicit
+  // Euler step (a second mass-matrix factorization per step) into the stable PD's own implicit
+  // step. The motion is the same to a tenth of a millimetre standing, and a walk falls at the
+  // same moment to a hundredth of a second.
+  const TrackResult stand_i = TrackWith("configs/motions/stand.yaml");
+  const TrackResult stand_c = TrackWith("configs/motions/stand.yaml", {"sim.damping=controller"});
+  EXPECT_TRUE(stand_c.report["success"].get<bool>());
+  EXPECT_NEAR(stand_c.report["mpjpe_m"].get<double>(), stand_i.report["mpjpe_m"].get<double>(), 1e-4);
+  EXPECT_NE(stand_c.report["mpjpe_m"].get<double>(), stand_i.report["mpjpe_m"].get<double>());  // not the same code path
+  const TrackResult walk_i = TrackWith("configs/motions/walk.yaml");
+  const TrackResult walk_c = TrackWith("configs/motions/walk.yaml", {"sim.damping=controller"});
+  ASSERT_TRUE(walk_i.report["fell"].get<bool>());
+  ASSERT_TRUE(walk_c.report["fell"].get<bool>());
+  EXPECT_NEAR(walk_c.report["fall_time_s"].get<double>(), walk_i.report["fall_time_s"].get<double>(), 0.01);
+  // Only a stable PD law may take it.
+  auto in_controller = [](const std::vector<std::string>& sets) {
+    YAML::Node config = DefaultConfig();
+    for (const auto& s : sets) SetConfigValue(config, s);
+    return ReadTrackConfig(config).physics.damping_in_controller;
+  };
+  EXPECT_FALSE(in_controller({}));
+  EXPECT_TRUE(in_controller({"sim.damping=controller"}));
+  EXPECT_TRUE(in_controller({"sim.damping=controller", "control.tracker=sampling"}));
+  for (const std::string law : {"control.tracker=pd", "control.tracker=id", "control.sampling.base=mixed"}) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.tracker=sampling");
+    SetConfigValue(config, law);
+    SetConfigValue(config, "sim.damping=controller");
+    EXPECT_THROW(ReadTrackConfig(config), InputError) << law;
+  }
+}
+
 TEST(Track, AssistedCmuWalkTracksTheMotion) {
   CHARSIM_REQUIRE_SHARED();
   const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});

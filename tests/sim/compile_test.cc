@@ -492,5 +492,26 @@ TEST(Compile, UnknownNamesFallBackToGeometry) {
   }
 }
 
+TEST(Compile, DampingInTheControllerLeavesTheModelUndamped) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  PhysicsOptions physics = DefaultPhysics();
+  ASSERT_FALSE(physics.damping_in_controller);  // the default: the integrator
+  const CompiledModel integrated = Compile(clip.skeleton, clip.units, DefaultCharacter(), physics, &clip.motion);
+  EXPECT_TRUE(integrated.controller_damping().empty());
+  physics.damping_in_controller = true;
+  const CompiledModel moved = Compile(clip.skeleton, clip.units, DefaultCharacter(), physics, &clip.motion);
+  const mjModel* m = moved.model();
+  ASSERT_EQ(static_cast<int>(moved.controller_damping().size()), m->nv);
+  ASSERT_EQ(m->nv, integrated.model()->nv);
+  int damped = 0;
+  for (int dof = 0; dof < m->nv; ++dof) {
+    EXPECT_EQ(m->dof_damping[dof], 0.0);
+    EXPECT_EQ(moved.controller_damping()[dof], integrated.model()->dof_damping[dof]);
+    damped += integrated.model()->dof_damping[dof] > 0 ? 1 : 0;
+  }
+  EXPECT_EQ(damped, m->nv - 6);  // every joint DoF, not the free root
+  EXPECT_EQ(moved.mjcf(), integrated.mjcf());  // the written MJCF keeps its damping
+}
+
 }  // namespace
 }  // namespace charsim::sim
