@@ -505,7 +505,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const bool all_fell = pool[ranked[0]].fell;
     // Every sample fell: back up a few windows (as far as kept start states reach) and search
     // them again with wider sampling.
-    long back = std::min<long>(sc.backtrack_windows, w);
+    // The first backtrack from a window backs up backtrack_windows, each further one from it
+    // backtrack_farther times as far (a landing is decided at its take-off, earlier).
+    const long reach = sc.backtrack_windows * static_cast<long>(std::lround(std::pow(sc.backtrack_farther, 2)));
+    long back = std::min<long>(sc.backtrack_windows * static_cast<long>(std::lround(std::pow(sc.backtrack_farther, std::min(attempts[w], 2)))), w);
     while (back > 0 && !layers[w - back][0].state) --back;
     if (all_fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
       --backtracks_left;
@@ -551,7 +554,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     layers.push_back(std::move(next));
     ++w;
     // Keep only the states a backtrack can reach.
-    for (long b = 0; b + sc.backtrack_windows + 1 < static_cast<long>(layers.size()); ++b) {
+    for (long b = 0; b + reach + 1 < static_cast<long>(layers.size()); ++b) {
       for (Node& nd : layers[b]) nd.state.reset();
     }
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();

@@ -179,6 +179,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.prune = ReadBool(sn["prune"], f, "control.sampling.prune");
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
+  sc.backtrack_farther = whole("backtrack_farther", 1, 4);
   sc.survivors = whole("survivors", 1, 1000);
   sc.backtrack_samples = whole("backtrack_samples", 1, 4);
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");

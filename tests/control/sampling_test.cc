@@ -224,6 +224,34 @@ TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }
 
+TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
+  // Every sample falls (a root drift limit of 1 mm): with backtrack_farther 2 the second and third
+  // backtrack from a window back up 4 and 8 windows instead of 2, so more windows are searched
+  // again for as many backtracks or fewer; still deterministic, still an exact replay.
+  const model::Clip clip = ShortWalk(1.2);
+  YAML::Node config = SmallSearch();
+  SetConfigValue(config, "fall.root_drift=0.001");
+  SetConfigValue(config, "control.sampling.lookahead=0");
+  SetConfigValue(config, "control.sampling.samples=2");
+  SetConfigValue(config, "control.sampling.elites=1");
+  YAML::Node farther = YAML::Clone(config);
+  SetConfigValue(config, "control.sampling.backtrack_farther=1");
+  SetConfigValue(farther, "control.sampling.backtrack_farther=2");  // the default
+  const TrackResult a = Track(clip, config, Threads(1));
+  const TrackResult b = Track(clip, farther, Threads(1));
+  const TrackResult c = Track(clip, farther, Threads(2));
+  ASSERT_GT(a.report["backtracks"].get<int>(), 0) << a.report.dump(2);
+  const double per_backtrack_a = static_cast<double>(a.report["window_searches"].get<int>() - a.report["windows"].get<int>()) / a.report["backtracks"].get<int>();
+  const double per_backtrack_b = static_cast<double>(b.report["window_searches"].get<int>() - b.report["windows"].get<int>()) / b.report["backtracks"].get<int>();
+  // A backtrack of k windows searches k + 1 again (those it backed over and its own); k <= 2 without
+  // backing up farther (less at the clip's start), up to 8 with it.
+  EXPECT_LE(per_backtrack_a, 3.0);
+  EXPECT_GT(per_backtrack_a, 2.5);
+  EXPECT_GT(per_backtrack_b, per_backtrack_a + 1.0) << per_backtrack_b;
+  EXPECT_EQ(Bvh(clip, b), Bvh(clip, c));
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+}
+
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
   // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
