@@ -326,6 +326,8 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   };
   std::vector<Candidate> cand;
   std::vector<long> pruned_count(threads, 0);
+  // The farthest a backtrack backs up (its third from one window): states kept that far back.
+  const long reach = static_cast<long>(sc.backtrack_windows) * sc.backtrack_farther * sc.backtrack_farther;
   long w = 0;
   while (w < n_windows) {
     ++out.window_searches;
@@ -507,8 +509,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     // them again with wider sampling.
     // The first backtrack from a window backs up backtrack_windows, each further one from it
     // backtrack_farther times as far (a landing is decided at its take-off, earlier).
-    const long reach = sc.backtrack_windows * static_cast<long>(std::lround(std::pow(sc.backtrack_farther, 2)));
-    long back = std::min<long>(sc.backtrack_windows * static_cast<long>(std::lround(std::pow(sc.backtrack_farther, std::min(attempts[w], 2)))), w);
+    long back = sc.backtrack_windows;
+    for (int a = 0; a < std::min(attempts[w], 2); ++a) back *= sc.backtrack_farther;
+    back = std::min(back, w);
     while (back > 0 && !layers[w - back][0].state) --back;
     if (all_fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
       --backtracks_left;

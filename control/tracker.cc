@@ -75,9 +75,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   TrackConfig c;
   const YAML::Node ctl = config["control"];
   const std::string tracker = ReadString(ctl["tracker"], f, "control.tracker");
-  const YAML::Node base_node = ctl["sampling"]["base"];
-  const bool stable_pd = tracker == "spd" || (tracker == "sampling" && base_node && base_node.IsScalar() && base_node.Scalar() == "spd");
-  c.physics = sim::ReadPhysicsOptions(config["sim"], f, tracker == "sampling", stable_pd);
+  c.physics = sim::ReadPhysicsOptions(config["sim"], f, tracker == "sampling");
   c.character = sim::ReadCharacterConfig(config["character"], f);
   if (tracker == "pd") c.tracker = TrackerKind::kPd;
   else if (tracker == "spd") c.tracker = TrackerKind::kStablePd;
@@ -223,6 +221,10 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   const double seed = ReadDouble(config["seed"], f, "seed");
   if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
   c.seed = static_cast<uint64_t>(seed);
+  const bool stable_pd = c.tracker == TrackerKind::kStablePd || (c.tracker == TrackerKind::kSampling && !sc.base_id && !sc.base_mixed);
+  if (c.physics.damping_in_controller && !stable_pd) {
+    throw InputError(f, LineOf(config["sim"]["damping"]), "sim.damping controller needs the stable PD law (control.tracker spd, or sampling with base spd)");
+  }
   return c;
 }
 

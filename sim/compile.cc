@@ -226,7 +226,7 @@ double LowestContactPoint(const mjModel* m, const mjData* d) {
   return lowest;
 }
 
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, bool sampling, bool stable_pd) {
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, bool sampling) {
   PhysicsOptions p;
   if (n["timestep"] && n["timestep"].IsScalar() && n["timestep"].Scalar() == "auto") {
     p.timestep = sampling ? kAutoTimestepSampling : kAutoTimestep;
@@ -263,9 +263,6 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   const std::string damping = ReadString(n["damping"], f, "sim.damping");
   if (damping != "controller" && damping != "integrator") {
     throw InputError(f, LineOf(n["damping"]), "expected sim.damping integrator or controller, got '" + damping + "'");
-  }
-  if (damping == "controller" && !stable_pd) {
-    throw InputError(f, LineOf(n["damping"]), "sim.damping controller needs the stable PD law (control.tracker spd, or sampling with base spd)");
   }
   p.damping_in_controller = damping == "controller";
   return p;

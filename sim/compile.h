@@ -60,8 +60,8 @@ struct PhysicsOptions {
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
 // each control step then costs a physics step in two, not in one).
-// `stable_pd`: the control law is stable PD (only then may sim.damping be controller).
-PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config", bool sampling = false, bool stable_pd = false);
+// sim.damping controller is valid with a stable PD law only: ReadTrackConfig checks that.
+PhysicsOptions ReadPhysicsOptions(const YAML::Node& sim_node, const std::string& source = "config", bool sampling = false);
 
 // How one skeleton joint is simulated.
 struct JointDofs {
