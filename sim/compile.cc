@@ -364,7 +364,9 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
       case DofType::kBall:
         out->joint_rotations[j] = (q_WF_.conjugate() * Eigen::Quaterniond(in[0], in[1], in[2], in[3]).normalized() * q_WF_).normalized();
         break;
-      case DofType::kFixed: out->joint_rotations[j] = Eigen::Quaterniond::Identity(); break;
+      case DofType::kFixed:
+        if (!d.point) out->joint_rotations[j] = Eigen::Quaterniond::Identity();
+        break;
     }
   }
 }
@@ -400,13 +402,13 @@ struct MotionSamples {
   int still_window = 1;                         // kStillWindow in sampled frames
 };
 
-MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) {
+MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion, double still_window_s = kStillWindow) {
   const mjModel* m = c.model();
   MotionSamples ms;
   const int n_frames = motion.num_frames();
   const int stride = std::max(1, n_frames / 6000);
   const int n = (n_frames + stride - 1) / stride;
-  ms.still_window = std::max(1, static_cast<int>(std::lround(kStillWindow / (stride * motion.frame_time))));
+  ms.still_window = std::max(1, static_cast<int>(std::lround(still_window_s / (stride * motion.frame_time))));
   for (int g = 0; g < m->ngeom; ++g) {
     if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
     ms.colliding.push_back(g);
@@ -471,8 +473,8 @@ double FloorFromStances(std::vector<double> heights, int frames) {
 namespace {
 
 // Per sampled frame where a foot stands (StandsAt), the lowest standing foot's lowest point.
-std::vector<double> StandingHeights(const CompiledModel& c, const model::Motion& motion, int* sampled) {
-  const MotionSamples ms = SampleMotion(c, motion);
+std::vector<double> StandingHeights(const CompiledModel& c, const model::Motion& motion, double still_window_s, int* sampled) {
+  const MotionSamples ms = SampleMotion(c, motion, still_window_s);
   *sampled = static_cast<int>(ms.frames.size());
   std::vector<double> out;
   for (int i = 0; i < static_cast<int>(ms.frames.size()); ++i) {
@@ -697,6 +699,23 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     }
   }
 
+  // An end site farther than 0.3 standing heights from its joint (de Leva's longest segments, thigh
+  // and shank, are 0.25) is a placeholder and spans nothing (a 1.6 m hand).
+  auto plausible_end = [&](const Eigen::Vector3d& v_file) {
+    const double len = c.scale_ * v_file.norm();
+    return len > 1e-6 && len <= 0.3 * height_m;
+  };
+  // A leaf whose end sites all sit at its joint is a point: a helper, mesh or IK bone, or a toe or
+  // finger tip joint. Unless it is a hand, foot or head (a body part that is often a leaf), it is
+  // welded (its rotation moves nothing), has no geometry and no mass, and is written with the
+  // reference's rotation.
+  auto is_point = [&](int s) {
+    const model::Segment& seg = skeleton.segments()[s];
+    const Role r = c.segments_[s].role;
+    return simulated[s] && s != c.sim_root_ && seg.child_joints.empty() && seg.mass <= 0 && r != Role::kHand && r != Role::kFoot &&
+           r != Role::kHead && std::all_of(seg.end_sites.begin(), seg.end_sites.end(), [&](const model::EndSite& e) { return c.scale_ * e.offset.norm() <= 1e-6; });
+  };
+
   // Joint DoFs, limits, strength.
   const double mass_scale = character.mass / 45.0;  // DeepMimic's humanoid weighs 45 kg
   c.joints_.resize(nj);
@@ -722,6 +741,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       if (o.armature) armature = *o.armature;
     }
     if (joint.dof == 0 || !simulated[child] || child == c.sim_root_) type = DofType::kFixed;
+    if (!dof_given && is_point(child)) {
+      type = DofType::kFixed;
+      d.point = true;
+    }
     if (type != DofType::kFixed && !dof_given && character.still_joints == "rigid" && has_frames) {
       bool still = true;
       for (const model::Posture& f : motion->frames) {
@@ -863,7 +886,9 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         f.lowest = std::min(f.lowest, p.z());
       };
       if (t != s) visit(c.ToWorld(pose.segment_positions[t]));
-      for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) visit(c.ToWorld(pose.end_site_positions[end_site_base[t] + e]));
+      for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) {
+        if (plausible_end(skeleton.segments()[t].end_sites[e].offset)) visit(c.ToWorld(pose.end_site_positions[end_site_base[t] + e]));
+      }
       for (model::JointIndex cj : skeleton.segments()[t].child_joints) stack.push_back(skeleton.joint(cj).child.value());
     }
     return f;
@@ -895,22 +920,30 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       }
     }
   }
+  // A parent with a moving child spans its chain, not its welded leaves, which can sit anywhere
+  // (MotionBuilder's *_RIGMESH helpers: one 1.04 m out along a forearm).
+  std::vector<bool> welded_leaf(ns, false);
   for (int s = 0; s < ns; ++s) {
-    if (!simulated[s]) continue;
+    welded_leaf[s] = simulated[s] && s != c.sim_root_ && skeleton.segments()[s].child_joints.empty() && c.joints_[s - 1].type == DofType::kFixed;
+  }
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s] || (s != c.sim_root_ && c.joints_[s - 1].point)) continue;
     const model::Segment& seg = skeleton.segments()[s];
     const SegmentInfo& info = c.segments_[s];
     double radius = character.role(info.role).radius * size_scale;
     for (const JointOverride& o : character.joints) {
       if (o.radius && GlobMatch(o.pattern, seg.name)) radius = *o.radius;
     }
+    const bool moving_child = std::any_of(seg.child_joints.begin(), seg.child_joints.end(),
+                                          [&](model::JointIndex cj) { return !welded_leaf[skeleton.joint(cj).child.value()]; });
     std::vector<Eigen::Vector3d> ends;
     for (model::JointIndex cj : seg.child_joints) {
+      if (moving_child && welded_leaf[skeleton.joint(cj).child.value()]) continue;
       const Eigen::Vector3d v = local(skeleton.joint(cj).parent_attachment);
       if (v.norm() > 1e-6) ends.push_back(v);
     }
     for (const model::EndSite& e : seg.end_sites) {
-      const Eigen::Vector3d v = local(e.offset);
-      if (v.norm() > 1e-6) ends.push_back(v);
+      if (plausible_end(e.offset)) ends.push_back(local(e.offset));
     }
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const auto& e : ends) mean += e;
@@ -1026,7 +1059,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   for (int s = 0; s < ns; ++s) {
     if (skeleton.segments()[s].mass > 0 && simulated[s]) mass[s] = skeleton.segments()[s].mass;
-    mass[s] = simulated[s] ? std::max(mass[s], 1e-3) : 0.0;
+    mass[s] = simulated[s] && !geoms[s].empty() ? std::max(mass[s], 1e-3) : 0.0;
     c.segments_[s].mass = mass[s];
     c.segments_[s].shape = geoms[s].empty() ? "" : geoms[s][0].type;
   }
@@ -1191,10 +1224,16 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   if (physics.floor_at_stance && has_frames && std::isfinite(lowest)) {
-    int sampled = 0;
-    std::vector<double> heights = StandingHeights(c, *motion, &sampled);
-    const double floor = FloorFromStances(std::move(heights), sampled);
-    if (std::isfinite(floor)) c.ground_shift_ -= floor;
+    // A run's stance lasts about 0.1 s, less than kStillWindow's +-0.1 s: shorter windows are
+    // tried in turn until feet stand in enough frames.
+    for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
+      int sampled = 0;
+      std::vector<double> heights = StandingHeights(c, *motion, window, &sampled);
+      const double floor = FloorFromStances(std::move(heights), sampled);
+      if (!std::isfinite(floor)) continue;
+      c.ground_shift_ -= floor;
+      break;
+    }
   }
 
   // Supports: boxes under the places where the motion stands still above the floor (see
@@ -1228,7 +1267,7 @@ std::string Summary(const CompiledModel& c) {
         n = 0;
       } else {
         const JointDofs& d = c.joints()[s - 1];
-        dof = std::string(DofTypeName(d.type)) + (d.auto_ball ? "*" : "") + (d.widened ? "+" : "") + (d.still ? "~" : "");
+        dof = std::string(DofTypeName(d.type)) + (d.auto_ball ? "*" : "") + (d.widened ? "+" : "") + (d.still ? "~" : "") + (d.point ? "." : "");
         n = d.count;
         for (int k = 0; k < d.count; ++k) {
           if (d.type == DofType::kBall) {
@@ -1244,7 +1283,7 @@ std::string Summary(const CompiledModel& c) {
                    info.side > 0 ? "L" : info.side < 0 ? "R" : "-", info.shape, info.mass, dof, n, limits, strength);
   }
   out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range;\n"
-         " ~ rigid: the motion never rotates it, character.still_joints)\n";
+         " ~ rigid: the motion never rotates it, character.still_joints; . a point: a leaf with nothing to span, welded, massless)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
                  c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
                  c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");

@@ -78,6 +78,8 @@ struct JointDofs {
   bool still = false;      // made rigid: the motion never rotates it (character.still_joints)
   bool auto_ball = false;  // hinge3 by default, made a ball because the motion nears gimbal lock
   bool widened = false;    // role-default limits widened to cover the motion's own range
+  bool point = false;      // a leaf with nothing to span (a helper bone): welded, no geometry or mass,
+                           //   written with the reference's rotation
 };
 
 // Per-segment facts of the compiled body.

@@ -310,6 +310,116 @@ Frame Time: 0.1
   }
 }
 
+// MotionBuilder-style helper bones (*_RIGMESH): leaves with their end site at their joint, one far
+// out along the arm, one rotated by the motion; and a hand whose end site is a 1.6 m placeholder.
+TEST(Compile, HelperBonesAndPlaceholderEndSitesAreNotBodyParts) {
+  const std::string bvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 95 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LeftUpLeg
+  {
+    OFFSET 10 0 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftLeg
+    {
+      OFFSET 0 -45 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      End Site
+      {
+        OFFSET 0 -45 0
+      }
+    }
+  }
+  JOINT Spine
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftArm
+    {
+      OFFSET 15 40 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftForeArm
+      {
+        OFFSET 30 0 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        JOINT LeftHand
+        {
+          OFFSET 28 0 0
+          CHANNELS 3 Zrotation Xrotation Yrotation
+          End Site
+          {
+            OFFSET 160 0 0
+          }
+        }
+      }
+      JOINT L_Humerus_RIGMESH
+      {
+        OFFSET -100 0 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 0 0
+        }
+      }
+    }
+    JOINT Spine_RIGMESH
+    {
+      OFFSET 0 5 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      End Site
+      {
+        OFFSET 0 0 0
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 95 0 0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  5 0 0  0 0 0  0 0 0  0 0 0
+0 95 0 0 0 0  5 0 0  10 0 0  2 0 0  0 5 0  10 0 0  5 0 0  0 0 0  20 10 0
+0 95 0 0 0 0  10 0 0  20 0 0  4 0 0  0 10 0  15 0 0  10 0 0  0 0 0  40 20 0
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "helpers.bvh");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const mjModel* m = c.model();
+  const model::Skeleton& sk = clip.skeleton;
+  auto segment = [&](const char* name) { return sk.FindJoint(name).value() + 1; };
+  for (const char* helper : {"L_Humerus_RIGMESH", "Spine_RIGMESH"}) {
+    const int s = segment(helper);
+    const JointDofs& d = c.joints()[s - 1];
+    EXPECT_TRUE(d.point) << helper;
+    EXPECT_EQ(d.type, DofType::kFixed) << helper;  // Spine_RIGMESH rotates in the motion, and still has no DoF
+    EXPECT_EQ(m->body_geomnum[c.segments()[s].body], 0) << helper;
+    EXPECT_EQ(c.segments()[s].mass, 0.0) << helper;
+  }
+  EXPECT_NEAR(c.total_mass(), 70.0, 1e-6);
+  // The upper arm spans its forearm (30 units along +x), not the mean with the helper 100 back.
+  const int arm = c.segments()[segment("LeftArm")].body;
+  ASSERT_EQ(m->body_geomnum[arm], 1);
+  const int g = m->body_geomadr[arm];
+  EXPECT_EQ(m->geom_type[g], mjGEOM_CAPSULE);
+  EXPECT_NEAR(m->geom_pos[3 * g], 0.15, 1e-6);  // capsule centre halfway to the elbow (0.30 m), along x
+  // The hand is a sphere at the wrist, not 0.8 m out towards its placeholder end site.
+  const int hand = c.segments()[segment("LeftHand")].body;
+  ASSERT_EQ(m->body_geomnum[hand], 1);
+  EXPECT_LT(Eigen::Vector3d(m->geom_pos + 3 * m->body_geomadr[hand]).norm(), 1e-9);
+  EXPECT_GT(c.segments()[segment("LeftHand")].mass, 0.3);
+  // Written back, a point keeps the reference's rotation (it moves nothing); every other
+  // joint round-trips.
+  for (const model::Posture& f : clip.motion.frames) {
+    std::vector<double> qpos(m->nq);
+    c.PostureToQpos(f, nullptr, qpos.data());
+    model::Posture back;
+    c.QposToPosture(qpos.data(), f, &back);
+    for (int j = 0; j < sk.num_joints(); ++j) EXPECT_TRUE(SameRotation(back.joint_rotations[j], f.joint_rotations[j], 1e-9)) << sk.joints()[j].name;
+    ExpectSameKinematics(c, f, 1e-9);
+  }
+}
+
 TEST(Compile, MalformedCharacterConfigsAreReported) {
   const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   auto error_of = [&](const std::string& overlay) -> std::string {
@@ -457,6 +567,27 @@ TEST(Compile, TheFloorIsWhereTheFeetStand) {
   EXPECT_NEAR(foot_low(low, clip.motion.frames[30]), 0.04, 1e-3);
 }
 
+
+TEST(Compile, TheFloorIsWhereARunnersFeetStand) {
+  // A run's rhythm: 0.15 s stances hovering 4 cm above the clip's lowest point (a toe dips to it
+  // for one frame at each push-off), 0.4 s flights. Stances shorter than kStillWindow's +-0.1 s:
+  // shorter windows find them, and the floor is where they stand, as for a walk.
+  auto height = [](double t) {
+    const double u = std::fmod(t, 0.55);
+    if (u < 0.15) return std::abs(u - 0.14) < 0.009 ? 0.0 : 0.04;
+    const double f = u - 0.15;
+    return 0.04 + 0.5 * 9.81 * f * (0.4 - f);
+  };
+  const model::Clip clip = MovedStand(2.2, [&](double t) { return Eigen::Vector3d(0, 0, height(t)); });
+  PhysicsOptions at_stance = DefaultPhysics();
+  at_stance.floor_at_stance = true;
+  const CompiledModel stance = Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion);
+  PhysicsOptions lowest = DefaultPhysics();
+  lowest.floor_at_stance = false;
+  const CompiledModel low = Compile(clip.skeleton, clip.units, DefaultCharacter(), lowest, &clip.motion);
+  EXPECT_NEAR(stance.ground_shift(), low.ground_shift() - 0.04, 2e-3);
+  EXPECT_EQ(stance.num_support_cells(), 0);  // the flights' apexes are no platform
+}
 }  // namespace
 }  // namespace charsim::sim
 
