@@ -432,14 +432,19 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
           }
         });
       };
+      // A survivor's samples by cost (ties by sample index: a fixed order).
+      auto node_order = [&](int n) {
+        std::vector<int> order(per);
+        std::iota(order.begin(), order.end(), n * per);
+        std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+        return order;
+      };
       if (screening) {
         std::vector<int> all(total), go;
         std::iota(all.begin(), all.end(), 0);
         roll(all, true, {});
         for (int n = 0; n < n_nodes; ++n) {
-          std::vector<int> order(per);
-          std::iota(order.begin(), order.end(), n * per);
-          std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+          const std::vector<int> order = node_order(n);
           for (int r = 0; r < per; ++r) {
             const int j = order[r];
             if (r >= keep) cand[j].cost = std::numeric_limits<double>::infinity();
@@ -487,9 +492,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       // Per survivor, the elites' mean and spread seed the next iteration (fixed-order
       // reduction: by cost, ties by sample index).
       for (int n = 0; n < n_nodes; ++n) {
-        std::vector<int> order(per);
-        std::iota(order.begin(), order.end(), n * per);
-        std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cand[a].cost < cand[b].cost; });
+        const std::vector<int> order = node_order(n);
         for (int q = 0; q < dims; ++q) {
           double mu = 0, var = 0;
           for (int e = 0; e < ne; ++e) mu += cand[order[e]].c[q];
