@@ -81,6 +81,7 @@ control:
     max_angle: 0.5           # rad, cap per hip DoF
     stance: height           # the reference's stance feet: height (within 3 cm of the ground) | held (within
                              #   2 cm of the foot's own lowest height over +-0.25 s: hovering mocap feet count)
+                             #   | slow (within 3 cm and slower than 0.5 m/s: a walk's swing toe is that low)
   id:                        # control.tracker: id, and the sampling tracker's base `id`: desired
                              #   accelerations a_ref - omega² e - 2 zeta omega ė, realised by joint
                              #   torques and ground forces inside friction pyramids (one small QP per step)

@@ -36,6 +36,8 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   step_.v.resize(m_->nv);
   step_.a.resize(m_->nv);
   step_.geom_low.resize(m_->ngeom);
+  step_.geom_speed.assign(m_->ngeom, 0.0);
+  geom_xy_.assign(2 * m_->ngeom, 0.0);
   step_.body_pos.resize(3 * m_->nbody);
   step_.body_quat.resize(4 * m_->nbody);
   for (auto& g : grid_q_) g.resize(m_->nq);
@@ -134,12 +136,19 @@ void ReferenceStream::Sample(double t, bool first) {
 const RefStep& ReferenceStream::Next(long k) {
   Sample(k * control_dt_, last_k_ < 0);
   last_k_ = k;
-  if (k % kGeometryEvery == 0) {
+  if (k % kGeometryEvery == 0 && k != geom_k_) {
     mjData* rd = ref_data_.get();
     std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
-    for (int g = 0; g < m_->ngeom; ++g) step_.geom_low[g] = compiled_.GeomHeightAboveSupport(rd, g);
+    for (int g = 0; g < m_->ngeom; ++g) {
+      step_.geom_low[g] = compiled_.GeomHeightAboveSupport(rd, g);
+      const double x = rd->geom_xpos[3 * g], y = rd->geom_xpos[3 * g + 1];
+      step_.geom_speed[g] = geom_k_ < 0 ? 0.0 : std::hypot(x - geom_xy_[2 * g], y - geom_xy_[2 * g + 1]) / ((k - geom_k_) * control_dt_);
+      geom_xy_[2 * g] = x;
+      geom_xy_[2 * g + 1] = y;
+    }
+    geom_k_ = k;
     if (for_id_law_) HeldFlags(k / kGeometryEvery);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
     std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
@@ -412,7 +421,9 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   int stance = -1, n_stance = 0;
   for (size_t i = 0; i < legs_.size(); ++i) {
     bool held = false;
-    for (int g : legs_[i].foot_geoms) held = held || (bc.stance_held ? ref.geom_held[g] != 0 : ref.geom_low[g] <= kHoldHeight);
+    for (int g : legs_[i].foot_geoms) {
+      held = held || (bc.stance_held ? ref.geom_held[g] != 0 : ref.geom_low[g] <= kHoldHeight && (!bc.stance_slow || ref.geom_speed[g] <= kStanceSpeed));
+    }
     if (held) {
       stance = static_cast<int>(i);
       ++n_stance;

@@ -20,6 +20,9 @@ namespace charsim::control::internal {
 
 // A contact is kept by the reference when the reference's geom is this close to the ground (m).
 inline constexpr double kHoldHeight = 0.03;
+// control.balance.stance slow: a reference foot within kHoldHeight of the ground stands only while
+// its horizontal speed is under this (m/s); a walking foot's toe clears the floor by 1-2 cm.
+inline constexpr double kStanceSpeed = 0.5;
 // The reference's geometry (contacts it keeps, the fall test, the sampling cost) is refreshed
 // every this many control steps (75 Hz at 600 Hz control).
 inline constexpr int kGeometryEvery = 8;
@@ -45,6 +48,9 @@ struct RefStep {
   // often hover a few centimetres in stance; a fixed height threshold misses those. Only in a
   // stream made for the id law (the others use kHoldHeight).
   std::vector<char> geom_held;
+  // Horizontal speed of each geom's centre (ngeom, m/s), over the last kGeometryEvery control steps
+  // (0 at the first refresh).
+  std::vector<double> geom_speed;
   std::vector<double> body_pos;   // world position of each body (3 nbody)
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
@@ -76,6 +82,8 @@ class ReferenceStream {
   long grid_k_ = -1;
   sim::MjDataPtr ref_data_;
   std::vector<std::vector<double>> low_grid_;  // per geometry refresh over the clip: geom_low
+  std::vector<double> geom_xy_;                 // geom centres at the last refresh (2 ngeom)
+  long geom_k_ = -1;                            // the last refresh's control step
   void HeldFlags(long refresh);
 };
 

@@ -154,8 +154,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     if (*dst < 0) throw InputError(f, LineOf(bn[key]), fmt::format("expected a non-negative control.balance.{}", key));
   }
   const std::string stance = ReadString(bn["stance"], f, "control.balance.stance");
-  if (stance != "height" && stance != "held") throw InputError(f, LineOf(bn["stance"]), "expected control.balance.stance height or held, got '" + stance + "'");
+  if (stance != "height" && stance != "held" && stance != "slow") {
+    throw InputError(f, LineOf(bn["stance"]), "expected control.balance.stance height, held or slow, got '" + stance + "'");
+  }
   c.balance.stance_held = stance == "held";
+  c.balance.stance_slow = stance == "slow";
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };

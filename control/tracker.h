@@ -71,6 +71,8 @@ struct BalanceConfig {
   // Which feet the reference stands on: by a fixed height (internal::kHoldHeight) or by the
   // hover-tolerant "held" rule of the reference stream (RefStep::geom_held).
   bool stance_held = false;
+  // Or by the fixed height and a horizontal speed under internal::kStanceSpeed (`slow`).
+  bool stance_slow = false;
 };
 
 // The sampling tracker (`control.sampling` in defaults.yaml).

@@ -290,12 +290,44 @@ TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   EXPECT_LT(coarse, 1.5 * fine) << "120 Hz: " << fine << " rad/s per step, 30 Hz: " << coarse;
 }
 
+TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
+  // The first frame of a walk glided at 1.3 m/s along x for 0.5 s: every geom moves at 1.3 m/s
+  // after the first geometry refresh (0 there); held in place: 0 throughout.
+  const model::Clip walk = ShortWalk(0.1);
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  for (const double speed : {1.3, 0.0}) {
+    model::Clip c = walk;
+    c.keyframes.reset();
+    c.motion.frame_time = 1.0 / 120;
+    c.motion.frames.clear();
+    const sim::CompiledModel probe = CompileForTrack(walk, tc);
+    for (int k = 0; k <= 60; ++k) {
+      model::Posture p = walk.motion.frames.front();
+      p.root_position += probe.R_WF().transpose() * Eigen::Vector3d(speed * k / 120.0, 0, 0) / probe.scale();
+      c.motion.frames.push_back(p);
+    }
+    const sim::CompiledModel compiled = CompileForTrack(c, tc);
+    internal::ReferenceStream stream(c, compiled, 0.0, 1.0 / 600);
+    for (long k = 0; k < 280; ++k) {
+      const internal::RefStep& ref = stream.Next(k);
+      if (k % internal::kGeometryEvery != 0) continue;
+      for (int g = 1; g < compiled.model()->ngeom; ++g) {
+        if (compiled.model()->geom_bodyid[g] == 0) continue;
+        EXPECT_NEAR(ref.geom_speed[g], k == 0 ? 0.0 : speed, 1e-6) << "step " << k << " geom " << g;
+      }
+      // The same step again (the stream allows it) measures the same.
+      const std::vector<double> speeds = ref.geom_speed;
+      EXPECT_EQ(stream.Next(k).geom_speed, speeds);
+    }
+  }
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
-                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0"}) {
+                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
