@@ -675,6 +675,15 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       c.segments_[s].role = s == c.sim_root_ ? Role::kPelvis : Role::kOther;
     }
   }
+  // Names of joints, not of segments (3ds Max's CMU export: LeftCollar -> LeftShoulder ->
+  // LeftElbow): a "shoulder" below a collar on its side is the upper arm the shoulder joint turns.
+  for (int s = 1; s < ns; ++s) {
+    const int p = skeleton.parent_of(model::SegmentIndex(s)).value();
+    SegmentInfo& info = c.segments_[s];
+    if (named[s] && named[p] && info.role == Role::kClavicle && c.segments_[p].role == Role::kClavicle && c.segments_[p].side == info.side) {
+      info.role = Role::kUpperArm;
+    }
+  }
   GuessRolesFromGeometry(skeleton, ref_pose, c.R_WF_, c.sim_root_, simulated, named, &c.segments_);
   for (int s = 0; s < ns; ++s) {
     SegmentInfo& info = c.segments_[s];

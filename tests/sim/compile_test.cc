@@ -174,6 +174,98 @@ TEST(Compile, RolesFromCommonNamingConventions) {
   EXPECT_FALSE(RoleFromName("joint_Root").has_value());
 }
 
+TEST(Compile, AShoulderBelowACollarIsTheUpperArm) {
+  // Joint names (3ds Max's CMU export): Collar -> Shoulder -> Elbow -> Wrist on the left; segment
+  // names (Mixamo's) on the right: Shoulder -> Arm -> ForeArm -> Hand.
+  const std::string bvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 95 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LeftHip
+  {
+    OFFSET 10 0 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 -90 0
+    }
+  }
+  JOINT Chest
+  {
+    OFFSET 0 20 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftCollar
+    {
+      OFFSET 5 25 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftShoulder
+      {
+        OFFSET 15 0 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        JOINT LeftElbow
+        {
+          OFFSET 30 0 0
+          CHANNELS 3 Zrotation Xrotation Yrotation
+          JOINT LeftWrist
+          {
+            OFFSET 28 0 0
+            CHANNELS 3 Zrotation Xrotation Yrotation
+            End Site
+            {
+              OFFSET 10 0 0
+            }
+          }
+        }
+      }
+    }
+    JOINT RightShoulder
+    {
+      OFFSET -5 25 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT RightArm
+      {
+        OFFSET -15 0 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        JOINT RightForeArm
+        {
+          OFFSET -30 0 0
+          CHANNELS 3 Zrotation Xrotation Yrotation
+          JOINT RightHand
+          {
+            OFFSET -28 0 0
+            CHANNELS 3 Zrotation Xrotation Yrotation
+            End Site
+            {
+              OFFSET -10 0 0
+            }
+          }
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 0.1
+0 95 0 0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "arms.bvh");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), true), DefaultPhysics(), &clip.motion);
+  auto role = [&](const char* name) { return c.segments()[clip.skeleton.FindJoint(name).value() + 1].role; };
+  EXPECT_EQ(role("LeftCollar"), Role::kClavicle);
+  EXPECT_EQ(role("LeftShoulder"), Role::kUpperArm);
+  EXPECT_EQ(role("LeftElbow"), Role::kForearm);
+  EXPECT_EQ(role("LeftWrist"), Role::kHand);
+  EXPECT_EQ(role("RightShoulder"), Role::kClavicle);
+  EXPECT_EQ(role("RightArm"), Role::kUpperArm);
+  EXPECT_EQ(role("RightForeArm"), Role::kForearm);
+  // Both upper arms carry the upper arm's mass fraction (de Leva 2.71 %), alike.
+  EXPECT_NEAR(c.segments()[clip.skeleton.FindJoint("LeftShoulder").value() + 1].mass,
+              c.segments()[clip.skeleton.FindJoint("RightArm").value() + 1].mass, 1e-9);
+}
+
 TEST(Compile, RestPoseHeldByPdComesToRestUpright) {
   const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
