@@ -399,16 +399,21 @@ struct MotionSamples {
   std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
   std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
   std::vector<double> body_low;                 // per sampled frame: the body's lowest point
-  int still_window = 1;                         // kStillWindow in sampled frames
+  double frame_dt = 0;                          // s between sampled frames
+  int still_window = 1;                         // kStillWindow in sampled frames (StillWindow)
 };
 
-MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion, double still_window_s = kStillWindow) {
+// A still window of +-`seconds` in sampled frames (at least one).
+int StillWindow(const MotionSamples& ms, double seconds) { return std::max(1, static_cast<int>(std::lround(seconds / ms.frame_dt))); }
+
+MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) {
   const mjModel* m = c.model();
   MotionSamples ms;
   const int n_frames = motion.num_frames();
   const int stride = std::max(1, n_frames / 6000);
   const int n = (n_frames + stride - 1) / stride;
-  ms.still_window = std::max(1, static_cast<int>(std::lround(still_window_s / (stride * motion.frame_time))));
+  ms.frame_dt = stride * motion.frame_time;
+  ms.still_window = StillWindow(ms, kStillWindow);
   for (int g = 0; g < m->ngeom; ++g) {
     if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
     ms.colliding.push_back(g);
@@ -473,9 +478,7 @@ double FloorFromStances(std::vector<double> heights, int frames) {
 namespace {
 
 // Per sampled frame where a foot stands (StandsAt), the lowest standing foot's lowest point.
-std::vector<double> StandingHeights(const CompiledModel& c, const model::Motion& motion, double still_window_s, int* sampled) {
-  const MotionSamples ms = SampleMotion(c, motion, still_window_s);
-  *sampled = static_cast<int>(ms.frames.size());
+std::vector<double> StandingHeights(const MotionSamples& ms) {
   std::vector<double> out;
   for (int i = 0; i < static_cast<int>(ms.frames.size()); ++i) {
     double h = INFINITY;
@@ -1234,11 +1237,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   if (physics.floor_at_stance && has_frames && std::isfinite(lowest)) {
     // A run's stance lasts about 0.1 s, less than kStillWindow's +-0.1 s: shorter windows are
-    // tried in turn until feet stand in enough frames.
+    // tried in turn (on the same samples) until feet stand in enough frames.
+    MotionSamples ms = SampleMotion(c, *motion);
     for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
-      int sampled = 0;
-      std::vector<double> heights = StandingHeights(c, *motion, window, &sampled);
-      const double floor = FloorFromStances(std::move(heights), sampled);
+      ms.still_window = StillWindow(ms, window);
+      const double floor = FloorFromStances(StandingHeights(ms), static_cast<int>(ms.frames.size()));
       if (!std::isfinite(floor)) continue;
       c.ground_shift_ -= floor;
       break;
