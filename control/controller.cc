@@ -422,7 +422,11 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   for (size_t i = 0; i < legs_.size(); ++i) {
     bool held = false;
     for (int g : legs_[i].foot_geoms) {
-      held = held || (bc.stance_held ? ref.geom_held[g] != 0 : ref.geom_low[g] <= kHoldHeight && (!bc.stance_slow || ref.geom_speed[g] <= kStanceSpeed));
+      switch (bc.stance) {
+        case BalanceConfig::Stance::kHeight: held = held || ref.geom_low[g] <= kHoldHeight; break;
+        case BalanceConfig::Stance::kHeld: held = held || ref.geom_held[g] != 0; break;
+        case BalanceConfig::Stance::kSlow: held = held || (ref.geom_low[g] <= kHoldHeight && ref.geom_speed[g] <= kStanceSpeed); break;
+      }
     }
     if (held) {
       stance = static_cast<int>(i);

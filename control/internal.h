@@ -102,7 +102,7 @@ inline TrackConfig IdVariant(const TrackConfig& tc) {
 
 // Whether the reference stream must carry what the id law needs (the id law may run).
 inline bool NeedsIdReference(const TrackConfig& tc) {
-  return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed) || (tc.balance.enabled && tc.balance.stance_held);
+  return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed) || (tc.balance.enabled && tc.balance.stance == BalanceConfig::Stance::kHeld);
 }
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).

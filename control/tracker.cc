@@ -157,8 +157,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (stance != "height" && stance != "held" && stance != "slow") {
     throw InputError(f, LineOf(bn["stance"]), "expected control.balance.stance height, held or slow, got '" + stance + "'");
   }
-  c.balance.stance_held = stance == "held";
-  c.balance.stance_slow = stance == "slow";
+  c.balance.stance = stance == "held" ? BalanceConfig::Stance::kHeld : stance == "slow" ? BalanceConfig::Stance::kSlow : BalanceConfig::Stance::kHeight;
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };

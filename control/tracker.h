@@ -68,11 +68,10 @@ struct BalanceConfig {
   double cd = 1.0, cv = 0.3;  // m/m, m/(m/s)
   double max_shift = 0.25;    // m
   double max_angle = 0.5;     // rad per hip DoF
-  // Which feet the reference stands on: by a fixed height (internal::kHoldHeight) or by the
-  // hover-tolerant "held" rule of the reference stream (RefStep::geom_held).
-  bool stance_held = false;
-  // Or by the fixed height and a horizontal speed under internal::kStanceSpeed (`slow`).
-  bool stance_slow = false;
+  // Which feet the reference stands on: by a fixed height (internal::kHoldHeight), by the
+  // hover-tolerant "held" rule of the reference stream (RefStep::geom_held), or by the fixed
+  // height and a horizontal speed under internal::kStanceSpeed (`slow`).
+  enum class Stance { kHeight, kHeld, kSlow } stance = Stance::kHeight;
 };
 
 // The sampling tracker (`control.sampling` in defaults.yaml).
