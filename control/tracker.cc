@@ -20,8 +20,12 @@ namespace {
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
 
-// Number of leading frames to skip: frames before a pose jump at the very start that is more than
-// ten times the clip's typical frame-to-frame change and over 20 degrees (at most 3 frames).
+}  // namespace
+
+// A pose jump at the very start (within the first 3 frames) counts when it is over 20 degrees and
+// either more than ten times the clip's typical frame-to-frame change or more than five times the
+// largest of the next three frames' changes. Only the second test holds at any frame rate: at 30 Hz
+// a frame's typical change is four times the 120 Hz one, and a T-pose frame's jump is not.
 int LeadingJumpFrames(const model::Clip& clip) {
   const auto& f = clip.motion.frames;
   if (clip.keyframes || f.size() < 20) return 0;
@@ -36,13 +40,11 @@ int LeadingJumpFrames(const model::Clip& clip) {
   const double median = typical[typical.size() / 2];
   for (int k = 0; k < 3; ++k) {
     const double c = change(k);
-    if (c > 20.0 * M_PI / 180.0 && c > 10.0 * median) return k + 1;
+    const double next = std::max({change(k + 1), change(k + 2), change(k + 3)});
+    if (c > 20.0 * M_PI / 180.0 && (c > 10.0 * median || c > 5.0 * next)) return k + 1;
   }
   return 0;
 }
-
-
-}  // namespace
 
 nlohmann::ordered_json YamlToJson(const YAML::Node& node) {
   if (node.IsMap()) {

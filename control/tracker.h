@@ -147,6 +147,10 @@ struct TrackLog {
   long steps = 0;
 };
 
+// output.skip_leading_jump: the number of leading frames (at most 3) before a pose jump at the
+// very start of a frame clip (a T-pose frame), which Track skips; 0 for keyframed clips.
+int LeadingJumpFrames(const model::Clip& clip);
+
 // Compiles the clip's skeleton with the config's character, units and up axis as Track does.
 sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc);
 

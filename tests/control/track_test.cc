@@ -173,6 +173,46 @@ TEST(Track, FeedforwardLowersTheAssistedWalkError) {
   EXPECT_LE(ff.report["max_torque_ratio"].get<double>(), 1.0);
 }
 
+// The embedded keyframed walk as 1.5 s of frames at `fps`, after `tpose` rest-pose (T-pose) frames;
+// `spin`: the root turning at that many degrees per frame from the first frame on.
+model::Clip WalkFrames(double fps, int tpose, double spin = 0) {
+  model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  const model::Clip keyed = clip;
+  clip.keyframes.reset();
+  clip.motion.frame_time = 1.0 / fps;
+  clip.motion.frames.clear();
+  const int n = static_cast<int>(1.5 * fps);
+  for (int f = 0; f < tpose + n; ++f) {
+    model::Posture p;
+    keyed.Sample(std::max(0, f - tpose) / fps, &p);
+    if (f < tpose) p.joint_rotations.assign(p.joint_rotations.size(), Eigen::Quaterniond::Identity());
+    p.root_orientation = Eigen::AngleAxisd(spin * f * M_PI / 180, Eigen::Vector3d::UnitY()) * p.root_orientation;
+    clip.motion.frames.push_back(p);
+  }
+  return clip;
+}
+
+TEST(Track, ALeadingTPoseFrameIsSkippedAtAnyFrameRate) {
+  // A T-pose before the walk's first posture is skipped at 120, 30 and 24 Hz. At a low rate a
+  // frame's typical change is 4-5 times larger: CMU 12_01 at 30 Hz moves 9.3 degrees a frame, so a
+  // T-pose's 83-degree jump is under ten times that. The root turning 9 degrees a frame stands in
+  // for it. Without a T-pose nothing is skipped, nor when the root turns fast (25 degrees a frame)
+  // from the start: that is motion, not a jump.
+  for (const double fps : {120.0, 30.0, 24.0}) {
+    for (const double spin : {0.0, 9.0}) {
+      EXPECT_EQ(LeadingJumpFrames(WalkFrames(fps, 1, spin)), 1) << fps << " Hz, spin " << spin;
+      EXPECT_EQ(LeadingJumpFrames(WalkFrames(fps, 2, spin)), 2) << fps << " Hz, spin " << spin;
+      EXPECT_EQ(LeadingJumpFrames(WalkFrames(fps, 0, spin)), 0) << fps << " Hz, spin " << spin;
+    }
+    EXPECT_EQ(LeadingJumpFrames(WalkFrames(fps, 0, 25)), 0) << fps << " Hz";
+  }
+  // Track starts after the skipped frame and still writes every input frame.
+  const model::Clip clip = WalkFrames(30, 1);
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "output.stop_on_fall=true");
+  EXPECT_EQ(Track(clip, config).report["start_frame"].get<int>(), 1);
+}
+
 TEST(Track, BadControlValuesAreRejected) {
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.feedforward_max_ratio=2");
