@@ -76,9 +76,16 @@ struct Geom {
 // neck and head, and the branches off it are arms (clavicle, upper arm, forearm, hand, fingers
 // by their place along the branch). Sides come from the file's X axis (BVH characters face +Z
 // with their left at +X). Named segments are kept.
+// A side branch that reaches less than kLimbReach standing heights from where it leaves (a face
+// rig's jaw, eyes and lips, a buttock or breast bone), and the unnamed segments below a segment
+// named as the head, are not limbs but attachments: `attached` (role other), welded into their
+// parent as points.
+constexpr double kLimbReach = 0.2;  // an arm reaches about 0.35 standing heights from the chest
 void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose& pose, const Eigen::Matrix3d& R_WF, int root,
-                            const std::vector<bool>& simulated, const std::vector<bool>& named, std::vector<SegmentInfo>* info) {
+                            const std::vector<bool>& simulated, const std::vector<bool>& named, std::vector<SegmentInfo>* info,
+                            std::vector<bool>* attached) {
   const int ns = sk.num_segments();
+  attached->assign(ns, false);
   bool any_unknown = false;
   for (int s = 0; s < ns; ++s) any_unknown |= simulated[s] && !named[s] && s != root;
   if (!any_unknown) return;
@@ -96,6 +103,22 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
   }
   const double height = std::max(hi - lo, 1e-9);
   auto rel = [&](int s) { return (p[s].z() - lo) / height; };
+  // How far (standing heights) the subtree of s (its joints and end sites) reaches from its
+  // parent's joint.
+  std::vector<int> first_end(ns + 1, 0);
+  for (int s = 0; s < ns; ++s) first_end[s + 1] = first_end[s] + static_cast<int>(sk.segments()[s].end_sites.size());
+  auto reach = [&](int b) {
+    const int parent = sk.parent_of(model::SegmentIndex(b)).value();
+    double far = 0;
+    for (int s = 0; s < ns; ++s) {
+      int a = s;
+      while (a >= 0 && a != b) a = sk.parent_of(model::SegmentIndex(a)).value();
+      if (a != b) continue;
+      far = std::max(far, (p[s] - p[parent]).norm());
+      for (int e = first_end[s]; e < first_end[s + 1]; ++e) far = std::max(far, (R_WF * pose.end_site_positions[e] - p[parent]).norm());
+    }
+    return far / height;
+  };
   // The central chain: from the root, always into the child whose subtree reaches highest.
   std::vector<double> top(ns, -INFINITY), bottom(ns, INFINITY);
   for (int s = ns - 1; s >= 0; --s) {
@@ -107,13 +130,22 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
       bottom[parent] = std::min(bottom[parent], bottom[s]);
     }
   }
+  // It ends at a segment whose own end site is higher than any child's subtree (a head whose
+  // children are face bones); placeholder end sites (over 0.3 standing heights long) do not count.
+  std::vector<double> end_top(ns, -INFINITY);
+  for (int s = 0; s < ns; ++s) {
+    for (int e = first_end[s]; e < first_end[s + 1]; ++e) {
+      const Eigen::Vector3d x = R_WF * pose.end_site_positions[e];
+      if ((x - p[s]).norm() <= 0.3 * height) end_top[s] = std::max(end_top[s], (x.z() - lo) / height);
+    }
+  }
   std::vector<int> central;
   for (int s = root;;) {
     central.push_back(s);
     int next = -1;
     for (model::JointIndex cj : sk.segments()[s].child_joints) {
       const int c = sk.joint(cj).child.value();
-      if (rel(c) >= rel(s) - 0.02 && (next < 0 || top[c] > top[next])) next = c;
+      if (rel(c) >= rel(s) - 0.02 && top[c] > end_top[s] && (next < 0 || top[c] > top[next])) next = c;
     }
     if (next < 0) break;
     s = next;
@@ -162,16 +194,33 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
     }
     return x > 0 ? 1 : -1;
   };
-  // The highest central segment with two or more side branches: where the arms leave.
+  // The highest central segment with two or more side branches that reach as far as limbs: where
+  // the arms leave.
   int arms_at = -1;
   for (size_t k = 1; k < central.size(); ++k) {
     int branches = 0;
-    for (model::JointIndex cj : sk.segments()[central[k]].child_joints) branches += on_central[sk.joint(cj).child.value()] ? 0 : 1;
+    for (model::JointIndex cj : sk.segments()[central[k]].child_joints) {
+      const int c = sk.joint(cj).child.value();
+      branches += !on_central[c] && reach(c) >= kLimbReach ? 1 : 0;
+    }
     if (branches >= 2) arms_at = static_cast<int>(k);
+  }
+  // Attachments: unnamed segments below a segment named as the head, and short side branches.
+  for (int s = 0; s < ns; ++s) {
+    if (!simulated[s] || s == root) continue;
+    const int parent = sk.parent_of(model::SegmentIndex(s)).value();
+    if (parent < 0) continue;
+    const bool below_head = (*attached)[parent] || (named[parent] && (*info)[parent].role == Role::kHead);
+    (*attached)[s] = !named[s] && (below_head || (*attached)[parent] || (on_central[parent] && !on_central[s] && reach(s) < kLimbReach));
   }
   for (int s = 0; s < ns; ++s) {
     if (!simulated[s] || named[s] || s == root) continue;
     SegmentInfo& in = (*info)[s];
+    if ((*attached)[s]) {
+      in.role = Role::kOther;
+      in.side = 0;
+      continue;
+    }
     const bool leaf = sk.segments()[s].child_joints.empty();
     if (on_central[s]) {
       // Below the segment where the arms branch off: spine; that one: chest; above: neck; the
@@ -687,7 +736,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       info.role = Role::kUpperArm;
     }
   }
-  GuessRolesFromGeometry(skeleton, ref_pose, c.R_WF_, c.sim_root_, simulated, named, &c.segments_);
+  std::vector<bool> attached;
+  GuessRolesFromGeometry(skeleton, ref_pose, c.R_WF_, c.sim_root_, simulated, named, &c.segments_, &attached);
   for (int s = 0; s < ns; ++s) {
     SegmentInfo& info = c.segments_[s];
     const std::string& name = skeleton.segments()[s].name;
@@ -753,7 +803,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       if (o.armature) armature = *o.armature;
     }
     if (joint.dof == 0 || !simulated[child] || child == c.sim_root_) type = DofType::kFixed;
-    if (!dof_given && is_point(child)) {
+    if (!dof_given && (is_point(child) || attached[child])) {
       type = DofType::kFixed;
       d.point = true;
     }
@@ -934,9 +984,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   // A parent with a moving child spans its chain, not its welded leaves, which can sit anywhere
   // (MotionBuilder's *_RIGMESH helpers: one 1.04 m out along a forearm).
+  // Attachments (see GuessRolesFromGeometry) count as welded leaves.
   std::vector<bool> welded_leaf(ns, false);
   for (int s = 0; s < ns; ++s) {
-    welded_leaf[s] = simulated[s] && s != c.sim_root_ && skeleton.segments()[s].child_joints.empty() && c.joints_[s - 1].type == DofType::kFixed;
+    welded_leaf[s] = simulated[s] && s != c.sim_root_ &&
+                     ((skeleton.segments()[s].child_joints.empty() && c.joints_[s - 1].type == DofType::kFixed) || attached[s]);
   }
   for (int s = 0; s < ns; ++s) {
     if (!simulated[s] || (s != c.sim_root_ && c.joints_[s - 1].point)) continue;
@@ -948,9 +1000,12 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     }
     const bool moving_child = std::any_of(seg.child_joints.begin(), seg.child_joints.end(),
                                           [&](model::JointIndex cj) { return !welded_leaf[skeleton.joint(cj).child.value()]; });
+    // Attachments (a face rig) are spanned only when nothing else is (a head without an end site).
+    const bool other_end = moving_child || std::any_of(seg.end_sites.begin(), seg.end_sites.end(), [&](const model::EndSite& e) { return plausible_end(e.offset); });
     std::vector<Eigen::Vector3d> ends;
     for (model::JointIndex cj : seg.child_joints) {
-      if (moving_child && welded_leaf[skeleton.joint(cj).child.value()]) continue;
+      const int child = skeleton.joint(cj).child.value();
+      if ((moving_child && welded_leaf[child]) || (other_end && attached[child])) continue;
       const Eigen::Vector3d v = local(skeleton.joint(cj).parent_attachment);
       if (v.norm() > 1e-6) ends.push_back(v);
     }

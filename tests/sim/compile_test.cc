@@ -5,7 +5,10 @@
 
 #include <cmath>
 #include <functional>
+#include <map>
 #include <random>
+#include <regex>
+#include <sstream>
 
 #include "model/bvh.h"
 #include "model/config.h"
@@ -509,6 +512,78 @@ Frame Time: 0.1
     c.QposToPosture(qpos.data(), f, &back);
     for (int j = 0; j < sk.num_joints(); ++j) EXPECT_TRUE(SameRotation(back.joint_rotations[j], f.joint_rotations[j], 1e-9)) << sk.joints()[j].name;
     ExpectSameKinematics(c, f, 1e-9);
+  }
+}
+
+TEST(Compile, AFaceRigAndShortSideBranchesAreNotLimbs) {
+  // The embedded human with a face rig on its head (a jaw with a lip, two eyes) and a buttock bone
+  // on its hips, none named as a body part (MakeHuman's game rig has 120 such bones). They were
+  // guessed as arms by their place along their branch: rgbd_02_03's face weighed 8.8 kg, and its
+  // right hand shared the hand's mass with eye bones. Now they are points (welded,
+  // no geometry, no mass), and every other segment has the role, mass and geometry it has without
+  // them. With every segment unnamed (roles from geometry alone) the same holds: a head's short
+  // branches do not make it the place where the arms leave.
+  const std::string human = testing::ReadText(testing::SourceDir() + "/configs/skeletons/human.yaml");
+  const std::string extra = R"(
+  - {name: jaw, parent: Head, offset: [0, 0.03, 0.05], end_site: [0, -0.02, 0.06]}
+  - {name: lip.l, parent: jaw, offset: [0.02, 0, 0.06], end_site: [0.01, 0, 0]}
+  - {name: eye.l, parent: Head, offset: [0.03, 0.09, 0.08], end_site: [0, 0, 0.02]}
+  - {name: eye.r, parent: Head, offset: [-0.03, 0.09, 0.08], end_site: [0, 0, 0.02]}
+  - {name: buttock.l, parent: Hips, offset: [0.08, -0.03, -0.08], end_site: [0, -0.06, -0.02]}
+)";
+  // Every segment renamed s0, s1, ... (names and parents alike).
+  auto unnamed = [](const std::string& text) {
+    std::map<std::string, std::string> ids;
+    const std::regex key(R"(((?:name|parent): )([A-Za-z.]+))");
+    std::string out;
+    std::istringstream in(text);
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("  - {", 0) == 0) {
+        std::string renamed;
+        auto it = std::sregex_iterator(line.begin(), line.end(), key);
+        size_t at = 0;
+        for (; it != std::sregex_iterator(); ++it) {
+          const std::string name = (*it)[2];
+          if (!ids.count(name)) ids[name] = "s" + std::to_string(ids.size());
+          renamed += line.substr(at, it->position() - at) + std::string((*it)[1]) + ids[name];
+          at = it->position() + it->length();
+        }
+        line = renamed + line.substr(at);
+      }
+      out += line + "\n";
+    }
+    return out;
+  };
+  testing::TempDir dir;
+  for (const bool names : {true, false}) {
+    testing::WriteText(dir.file("base.yaml"), names ? human : unnamed(human));
+    testing::WriteText(dir.file("face.yaml"), names ? human + extra : unnamed(human + extra));
+    const model::Clip base = model::ReadSkeletonYaml(dir.file("base.yaml")), face = model::ReadSkeletonYaml(dir.file("face.yaml"));
+    const CompiledModel b = Compile(base.skeleton, base.units, DefaultCharacter(), DefaultPhysics(), nullptr);
+    const CompiledModel f = Compile(face.skeleton, face.units, DefaultCharacter(), DefaultPhysics(), nullptr);
+    const int n = base.skeleton.num_segments();
+    ASSERT_EQ(face.skeleton.num_segments(), n + 5);
+    for (int s = 0; s < n; ++s) {
+      const std::string what = base.skeleton.segments()[s].name + (names ? "" : " (unnamed)");
+      EXPECT_EQ(f.segments()[s].role, b.segments()[s].role) << what;
+      EXPECT_EQ(f.segments()[s].mass, b.segments()[s].mass) << what;
+      const int bb = b.segments()[s].body, fb = f.segments()[s].body;
+      ASSERT_EQ(f.model()->body_geomnum[fb], b.model()->body_geomnum[bb]) << what;
+      for (int g = 0; g < b.model()->body_geomnum[bb]; ++g) {
+        const int gb = b.model()->body_geomadr[bb] + g, gf = f.model()->body_geomadr[fb] + g;
+        EXPECT_EQ(f.model()->geom_type[gf], b.model()->geom_type[gb]) << what;
+        for (int k = 0; k < 3; ++k) EXPECT_NEAR(f.model()->geom_pos[3 * gf + k], b.model()->geom_pos[3 * gb + k], 1e-12) << what;
+        EXPECT_NEAR(f.model()->geom_size[3 * gf], b.model()->geom_size[3 * gb], 1e-12) << what;
+      }
+    }
+    for (int s = n; s < n + 5; ++s) {
+      const std::string what = face.skeleton.segments()[s].name;
+      EXPECT_TRUE(f.joints()[s - 1].point) << what;
+      EXPECT_EQ(f.segments()[s].mass, 0.0) << what;
+      EXPECT_EQ(f.model()->body_geomnum[f.segments()[s].body], 0) << what;
+    }
+    EXPECT_NEAR(f.total_mass(), 70.0, 1e-9);
+    EXPECT_EQ(f.model()->nu, b.model()->nu);
   }
 }
 
