@@ -728,12 +728,30 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     }
   }
   // Names of joints, not of segments (3ds Max's CMU export: LeftCollar -> LeftShoulder ->
-  // LeftElbow): a "shoulder" below a collar on its side is the upper arm the shoulder joint turns.
+  // LeftElbow; SMPL: L_Collar -> L_Shoulder, L_Ankle -> L_Foot, L_Wrist -> L_Hand): a segment
+  // named for the same part as its parent on its side is the next part down the limb. A
+  // "shoulder" below a collar is the upper arm, a "foot" below an ankle the toe, a "hand" below a
+  // wrist a finger. (Roles are decided from the parents' names, not the corrected roles: a third
+  // "foot" would be a toe too.)
+  std::vector<Role> by_name(ns);
+  for (int s = 0; s < ns; ++s) by_name[s] = c.segments_[s].role;
   for (int s = 1; s < ns; ++s) {
     const int p = skeleton.parent_of(model::SegmentIndex(s)).value();
     SegmentInfo& info = c.segments_[s];
-    if (named[s] && named[p] && info.role == Role::kClavicle && c.segments_[p].role == Role::kClavicle && c.segments_[p].side == info.side) {
-      info.role = Role::kUpperArm;
+    if (!named[s] || !named[p] || c.segments_[p].side != info.side || by_name[p] != by_name[s]) continue;
+    if (info.role == Role::kClavicle) info.role = Role::kUpperArm;
+    else if (info.role == Role::kFoot) info.role = Role::kToe;
+    else if (info.role == Role::kHand) info.role = Role::kFinger;
+  }
+  // A trunk named Spine1, Spine2, Spine3 (SMPL) has no segment named as the spine, and every
+  // "spineN" reads as the chest: then the lowest chest segment above the pelvis is the spine.
+  if (std::none_of(c.segments_.begin(), c.segments_.end(), [](const SegmentInfo& i) { return i.role == Role::kSpine; })) {
+    for (int s = 1; s < ns; ++s) {
+      const int p = skeleton.parent_of(model::SegmentIndex(s)).value();
+      if (!named[s] || c.segments_[s].role != Role::kChest || c.segments_[p].role != Role::kPelvis) continue;
+      const bool chest_above = std::any_of(skeleton.segments()[s].child_joints.begin(), skeleton.segments()[s].child_joints.end(),
+                                           [&](model::JointIndex cj) { return c.segments_[skeleton.joint(cj).child.value()].role == Role::kChest; });
+      if (chest_above) c.segments_[s].role = Role::kSpine;
     }
   }
   std::vector<bool> attached;

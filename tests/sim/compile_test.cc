@@ -269,6 +269,45 @@ Frame Time: 0.1
               c.segments()[clip.skeleton.FindJoint("RightArm").value() + 1].mass, 1e-9);
 }
 
+TEST(Compile, SmplsJointNamesAreTheNextPartDownTheLimb) {
+  // SMPL's joint names (AMASS's BVH exports): L_Ankle -> L_Foot is foot -> toe, L_Wrist -> L_Hand
+  // hand -> finger, L_Collar -> L_Shoulder clavicle -> upper arm, and Spine1 -> Spine2 -> Spine3
+  // spine, chest, chest. By their words alone there were two feet and two hands per side (the hand
+  // split between them: 0.25 kg each), and no spine, whose 16 % of the mass went to the others.
+  std::string yaml = "name: smpl\nunit: m\nup: y\nsegments:\n  - {name: Pelvis, offset: [0, 0.93, 0]}\n";
+  const char* rows[][3] = {
+      {"L_Hip", "Pelvis", "0.07, -0.09, 0"},     {"L_Knee", "L_Hip", "0.03, -0.38, 0"},      {"L_Ankle", "L_Knee", "-0.01, -0.40, -0.04"},
+      {"L_Foot", "L_Ankle", "0.03, -0.05, 0.12"}, {"R_Hip", "Pelvis", "-0.07, -0.09, 0"},     {"R_Knee", "R_Hip", "-0.03, -0.38, 0"},
+      {"R_Ankle", "R_Knee", "0.01, -0.40, -0.04"}, {"R_Foot", "R_Ankle", "-0.03, -0.05, 0.12"}, {"Spine1", "Pelvis", "0, 0.11, -0.02"},
+      {"Spine2", "Spine1", "0, 0.13, 0"},         {"Spine3", "Spine2", "0, 0.05, 0.02"},      {"Neck", "Spine3", "0, 0.22, -0.03"},
+      {"Head", "Neck", "0, 0.07, 0.05"},          {"L_Collar", "Spine3", "0.07, 0.11, -0.01"}, {"L_Shoulder", "L_Collar", "0.12, 0.04, -0.01"},
+      {"L_Elbow", "L_Shoulder", "0.26, -0.01, -0.02"}, {"L_Wrist", "L_Elbow", "0.25, 0.01, 0"}, {"L_Hand", "L_Wrist", "0.08, -0.01, -0.01"},
+      {"R_Collar", "Spine3", "-0.07, 0.11, -0.01"}, {"R_Shoulder", "R_Collar", "-0.12, 0.04, -0.01"},
+      {"R_Elbow", "R_Shoulder", "-0.26, -0.01, -0.02"}, {"R_Wrist", "R_Elbow", "-0.25, 0.01, 0"}, {"R_Hand", "R_Wrist", "-0.08, -0.01, -0.01"}};
+  const std::map<std::string, std::string> ends = {{"L_Foot", "0, 0, 0.05"}, {"R_Foot", "0, 0, 0.05"}, {"Head", "0, 0.18, 0"},
+                                                   {"L_Hand", "0.1, 0, 0"},  {"R_Hand", "-0.1, 0, 0"}};
+  for (const auto& r : rows) {
+    yaml += fmt::format("  - {{name: {}, parent: {}, offset: [{}]{}}}\n", r[0], r[1], r[2], ends.count(r[0]) ? ", end_site: [" + ends.at(r[0]) + "]" : "");
+  }
+  testing::TempDir dir;
+  testing::WriteText(dir.file("smpl.yaml"), yaml);
+  const model::Clip clip = model::ReadSkeletonYaml(dir.file("smpl.yaml"));
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), nullptr);
+  auto seg = [&](const char* name) { return c.segments()[clip.skeleton.FindJoint(name).value() + 1]; };
+  const std::pair<const char*, Role> expected[] = {
+      {"L_Hip", Role::kThigh},       {"L_Knee", Role::kShin},         {"L_Ankle", Role::kFoot},   {"L_Foot", Role::kToe},
+      {"Spine1", Role::kSpine},      {"Spine2", Role::kChest},        {"Spine3", Role::kChest},   {"Neck", Role::kNeck},
+      {"L_Collar", Role::kClavicle}, {"L_Shoulder", Role::kUpperArm}, {"L_Elbow", Role::kForearm}, {"L_Wrist", Role::kHand},
+      {"L_Hand", Role::kFinger},     {"R_Foot", Role::kToe},          {"R_Hand", Role::kFinger}};
+  for (const auto& [name, role] : expected) EXPECT_EQ(seg(name).role, role) << name;
+  // The masses follow de Leva: a hand 0.61 %, a thigh 14.2 %, the spine 16.3 % of 70 kg (within the
+  // normalisation of roles whose fractions do not sum to 1).
+  EXPECT_NEAR(seg("L_Wrist").mass, 0.0061 * 70, 0.03);
+  EXPECT_NEAR(seg("R_Wrist").mass, seg("L_Wrist").mass, 1e-12);
+  EXPECT_NEAR(seg("L_Hip").mass, 0.1416 * 70, 0.3);
+  EXPECT_NEAR(seg("Spine1").mass, 0.1633 * 70, 0.5);
+}
+
 TEST(Compile, RestPoseHeldByPdComesToRestUpright) {
   const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
