@@ -743,15 +743,30 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     else if (info.role == Role::kFoot) info.role = Role::kToe;
     else if (info.role == Role::kHand) info.role = Role::kFinger;
   }
-  // A trunk named Spine1, Spine2, Spine3 (SMPL) has no segment named as the spine, and every
-  // "spineN" reads as the chest: then the lowest chest segment above the pelvis is the spine.
-  if (std::none_of(c.segments_.begin(), c.segments_.end(), [](const SegmentInfo& i) { return i.role == Role::kSpine; })) {
+  // A trunk whose segments' names all read as one part: SMPL's Spine1, Spine2, Spine3 (every
+  // "spineN" reads as the chest) or Unreal's spine_01, spine_02, spine_03 (all spine). Then the
+  // lowest above the pelvis is the spine and the ones above it the chest.
+  for (const Role all : {Role::kChest, Role::kSpine}) {
+    const Role other = all == Role::kChest ? Role::kSpine : Role::kChest;
+    if (std::any_of(c.segments_.begin(), c.segments_.end(), [&](const SegmentInfo& i) { return i.role == other; })) continue;
     for (int s = 1; s < ns; ++s) {
       const int p = skeleton.parent_of(model::SegmentIndex(s)).value();
-      if (!named[s] || c.segments_[s].role != Role::kChest || c.segments_[p].role != Role::kPelvis) continue;
-      const bool chest_above = std::any_of(skeleton.segments()[s].child_joints.begin(), skeleton.segments()[s].child_joints.end(),
-                                           [&](model::JointIndex cj) { return c.segments_[skeleton.joint(cj).child.value()].role == Role::kChest; });
-      if (chest_above) c.segments_[s].role = Role::kSpine;
+      if (!named[s] || c.segments_[s].role != all || c.segments_[p].role != Role::kPelvis) continue;
+      // The chain of `all` segments up from s (the first child of each that is one too).
+      std::vector<int> chain{s};
+      for (bool more = true; more;) {
+        more = false;
+        for (model::JointIndex cj : skeleton.segments()[chain.back()].child_joints) {
+          const int k = skeleton.joint(cj).child.value();
+          if (named[k] && c.segments_[k].role == all) {
+            chain.push_back(k);
+            more = true;
+            break;
+          }
+        }
+      }
+      if (chain.size() < 2) continue;
+      for (size_t i = 0; i < chain.size(); ++i) c.segments_[chain[i]].role = i == 0 ? Role::kSpine : Role::kChest;
     }
   }
   std::vector<bool> attached;

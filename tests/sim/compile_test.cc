@@ -274,6 +274,7 @@ TEST(Compile, SmplsJointNamesAreTheNextPartDownTheLimb) {
   // hand -> finger, L_Collar -> L_Shoulder clavicle -> upper arm, and Spine1 -> Spine2 -> Spine3
   // spine, chest, chest. By their words alone there were two feet and two hands per side (the hand
   // split between them: 0.25 kg each), and no spine, whose 16 % of the mass went to the others.
+  // Unreal's trunk, spine_01 -> spine_02 -> spine_03, all spine by its words, is the same.
   std::string yaml = "name: smpl\nunit: m\nup: y\nsegments:\n  - {name: Pelvis, offset: [0, 0.93, 0]}\n";
   const char* rows[][3] = {
       {"L_Hip", "Pelvis", "0.07, -0.09, 0"},     {"L_Knee", "L_Hip", "0.03, -0.38, 0"},      {"L_Ankle", "L_Knee", "-0.01, -0.40, -0.04"},
@@ -290,22 +291,30 @@ TEST(Compile, SmplsJointNamesAreTheNextPartDownTheLimb) {
     yaml += fmt::format("  - {{name: {}, parent: {}, offset: [{}]{}}}\n", r[0], r[1], r[2], ends.count(r[0]) ? ", end_site: [" + ends.at(r[0]) + "]" : "");
   }
   testing::TempDir dir;
-  testing::WriteText(dir.file("smpl.yaml"), yaml);
-  const model::Clip clip = model::ReadSkeletonYaml(dir.file("smpl.yaml"));
-  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), nullptr);
-  auto seg = [&](const char* name) { return c.segments()[clip.skeleton.FindJoint(name).value() + 1]; };
-  const std::pair<const char*, Role> expected[] = {
-      {"L_Hip", Role::kThigh},       {"L_Knee", Role::kShin},         {"L_Ankle", Role::kFoot},   {"L_Foot", Role::kToe},
-      {"Spine1", Role::kSpine},      {"Spine2", Role::kChest},        {"Spine3", Role::kChest},   {"Neck", Role::kNeck},
-      {"L_Collar", Role::kClavicle}, {"L_Shoulder", Role::kUpperArm}, {"L_Elbow", Role::kForearm}, {"L_Wrist", Role::kHand},
-      {"L_Hand", Role::kFinger},     {"R_Foot", Role::kToe},          {"R_Hand", Role::kFinger}};
-  for (const auto& [name, role] : expected) EXPECT_EQ(seg(name).role, role) << name;
-  // The masses follow de Leva: a hand 0.61 %, a thigh 14.2 %, the spine 16.3 % of 70 kg (within the
-  // normalisation of roles whose fractions do not sum to 1).
-  EXPECT_NEAR(seg("L_Wrist").mass, 0.0061 * 70, 0.03);
-  EXPECT_NEAR(seg("R_Wrist").mass, seg("L_Wrist").mass, 1e-12);
-  EXPECT_NEAR(seg("L_Hip").mass, 0.1416 * 70, 0.3);
-  EXPECT_NEAR(seg("Spine1").mass, 0.1633 * 70, 0.5);
+  for (const char* trunk : {"Spine", "spine_0"}) {
+    std::string text = yaml;
+    for (const char* n : {"1", "2", "3"}) text = std::regex_replace(text, std::regex(std::string("Spine") + n), std::string(trunk) + n);
+    testing::WriteText(dir.file("smpl.yaml"), text);
+    const model::Clip clip = model::ReadSkeletonYaml(dir.file("smpl.yaml"));
+    const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), nullptr);
+    auto seg = [&](const char* name) { return c.segments()[clip.skeleton.FindJoint(name).value() + 1]; };
+    const std::pair<const char*, Role> expected[] = {
+        {"L_Hip", Role::kThigh},       {"L_Knee", Role::kShin},         {"L_Ankle", Role::kFoot},   {"L_Foot", Role::kToe},
+        {"Neck", Role::kNeck},
+        {"L_Collar", Role::kClavicle}, {"L_Shoulder", Role::kUpperArm}, {"L_Elbow", Role::kForearm}, {"L_Wrist", Role::kHand},
+        {"L_Hand", Role::kFinger},     {"R_Foot", Role::kToe},          {"R_Hand", Role::kFinger}};
+    for (const auto& [name, role] : expected) EXPECT_EQ(seg(name).role, role) << name;
+    const std::string spine[3] = {std::string(trunk) + "1", std::string(trunk) + "2", std::string(trunk) + "3"};
+    EXPECT_EQ(seg(spine[0].c_str()).role, Role::kSpine) << spine[0];
+    EXPECT_EQ(seg(spine[1].c_str()).role, Role::kChest) << spine[1];
+    EXPECT_EQ(seg(spine[2].c_str()).role, Role::kChest) << spine[2];
+    // The masses follow de Leva: a hand 0.61 %, a thigh 14.2 %, the spine 16.3 % of 70 kg (within the
+    // normalisation of roles whose fractions do not sum to 1).
+    EXPECT_NEAR(seg("L_Wrist").mass, 0.0061 * 70, 0.03);
+    EXPECT_NEAR(seg("R_Wrist").mass, seg("L_Wrist").mass, 1e-12);
+    EXPECT_NEAR(seg("L_Hip").mass, 0.1416 * 70, 0.3);
+    EXPECT_NEAR(seg(spine[0].c_str()).mass, 0.1633 * 70, 0.5);
+  }
 }
 
 TEST(Compile, RestPoseHeldByPdComesToRestUpright) {
