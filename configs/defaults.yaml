@@ -21,10 +21,11 @@ sim:
                              #   | auto: stance for the sampling tracker, lowest for the others
   supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
                              #   platform the actor stood on); off: the floor only
-  damping: integrator        # where joint damping acts: integrator (MuJoCo's implicit Euler damping: a second
+  damping: auto              # where joint damping acts: integrator (MuJoCo's implicit Euler damping: a second
                              #   factorization of the mass matrix every step) | controller (stable PD laws only:
                              #   taken implicitly in the stable PD step, applied as a passive force; the sampling
-                             #   tracker ~15-20 % faster, but the hop fell on 2 seeds of 5, see README)
+                             #   tracker ~15-20 % faster) | auto: controller for the sampling tracker with base spd,
+                             #   integrator for the others
 
 control:
   tracker: spd               # pd | spd (stable PD, Tan et al. 2011) | id (inverse dynamics with ground

@@ -310,10 +310,12 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   }
   p.floor_at_stance = floor == "stance" || (floor == "auto" && sampling);
   const std::string damping = ReadString(n["damping"], f, "sim.damping");
-  if (damping != "controller" && damping != "integrator") {
-    throw InputError(f, LineOf(n["damping"]), "expected sim.damping integrator or controller, got '" + damping + "'");
+  if (damping != "controller" && damping != "integrator" && damping != "auto") {
+    throw InputError(f, LineOf(n["damping"]), "expected sim.damping auto, integrator or controller, got '" + damping + "'");
   }
-  p.damping_in_controller = damping == "controller";
+  // auto: the controller for the sampling tracker (control.tracker's reader keeps the integrator
+  // when its base law is not stable PD), the integrator for the others.
+  p.damping_in_controller = damping == "controller" || (damping == "auto" && sampling);
   return p;
 }
 

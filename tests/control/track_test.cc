@@ -143,6 +143,12 @@ TEST(Track, JointDampingInTheStablePdStepActsAsTheIntegratorsDoes) {
   EXPECT_FALSE(in_controller({}));
   EXPECT_TRUE(in_controller({"sim.damping=controller"}));
   EXPECT_TRUE(in_controller({"sim.damping=controller", "control.tracker=sampling"}));
+  // auto (the default): the controller for the sampling tracker on its stable PD base only.
+  EXPECT_TRUE(in_controller({"control.tracker=sampling"}));
+  EXPECT_FALSE(in_controller({"control.tracker=sampling", "control.sampling.base=id"}));
+  EXPECT_FALSE(in_controller({"control.tracker=sampling", "control.sampling.base=mixed"}));
+  EXPECT_FALSE(in_controller({"control.tracker=pd"}));
+  EXPECT_FALSE(in_controller({"sim.damping=integrator", "control.tracker=sampling"}));
   for (const std::string law : {"control.tracker=pd", "control.tracker=id", "control.sampling.base=mixed"}) {
     YAML::Node config = DefaultConfig();
     SetConfigValue(config, "control.tracker=sampling");
