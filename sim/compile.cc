@@ -210,7 +210,7 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
     if (!simulated[s] || s == root) continue;
     const int parent = sk.parent_of(model::SegmentIndex(s)).value();
     if (parent < 0) continue;
-    const bool below_head = (*attached)[parent] || (named[parent] && (*info)[parent].role == Role::kHead);
+    const bool below_head = named[parent] && (*info)[parent].role == Role::kHead;
     (*attached)[s] = !named[s] && (below_head || (*attached)[parent] || (on_central[parent] && !on_central[s] && reach(s) < kLimbReach));
   }
   for (int s = 0; s < ns; ++s) {
