@@ -14,6 +14,15 @@ std::string Lower(std::string s) {
 
 bool Contains(const std::string& s, const char* word) { return s.find(word) != std::string::npos; }
 
+// Where a one-letter word "l" or "r" stands between separators (_ . - space) inside `low`, or npos.
+size_t SideToken(const std::string& low) {
+  auto sep = [](char c) { return c == '_' || c == '.' || c == '-' || c == ' '; };
+  for (size_t i = 1; i + 1 < low.size(); ++i) {
+    if ((low[i] == 'l' || low[i] == 'r') && sep(low[i - 1]) && sep(low[i + 1])) return i;
+  }
+  return std::string::npos;
+}
+
 }  // namespace
 
 std::optional<RoleGuess> RoleFromName(const std::string& raw_name) {
@@ -47,6 +56,10 @@ std::optional<RoleGuess> RoleFromName(const std::string& raw_name) {
   } else if (name.size() > 1 && (name[0] == 'L' || name[0] == 'R') && std::isupper(static_cast<unsigned char>(name[1]))) {
     side = name[0] == 'L' ? 1 : -1;  // CMU "LHipJoint", "RThumb"
     strip(0, 1);
+  } else if (const size_t t = SideToken(low); t != std::string::npos) {
+    // A separate L or R word inside the name (3ds Max Biped's "Bip01_L_Thigh", "bip01-r-calf").
+    side = low[t] == 'l' ? 1 : -1;
+    strip(t, 1);
   } else if (low.size() > 3 && (low[0] == 'l' || low[0] == 'r')) {
     // lowercase prefixes on known limb words: "lhip", "rknee", "lefttoebase" was handled above
     static const char* kLimbWords[] = {"hip", "knee", "ankle", "foot", "toe", "shoulder", "elbow", "wrist", "hand",

@@ -167,6 +167,10 @@ TEST(Compile, RolesFromCommonNamingConventions) {
       {"mixamorig:RightUpLeg", Role::kThigh, -1}, {"UpperArm_L", Role::kUpperArm, 1}, {"LowerLeg_R", Role::kShin, -1}, {"Toes_L", Role::kToe, 1},
       {"Character1_LeftUpLeg", Role::kThigh, 1}, {"LeftHip", Role::kThigh, 1}, {"RightKnee", Role::kShin, -1}, {"lhip", Role::kThigh, 1},
       {"rknee", Role::kShin, -1}, {"lefttoebase", Role::kToe, 1}, {"Chest2", Role::kChest, 0}, {"l_elbow", Role::kForearm, 1},
+      // 3ds Max Biped: the side is a word of its own inside the name.
+      {"Bip01_L_Thigh", Role::kThigh, 1}, {"Bip01_R_Calf", Role::kShin, -1}, {"Bip01_L_UpperArm", Role::kUpperArm, 1},
+      {"Bip01_R_Forearm", Role::kForearm, -1}, {"Bip01_L_Clavicle", Role::kClavicle, 1}, {"Bip01_R_Foot", Role::kFoot, -1},
+      {"Bip01_L_Toe0", Role::kToe, 1}, {"bip001-r-hand", Role::kHand, -1}, {"Bip01_Spine1", Role::kChest, 0}, {"Bip01_Pelvis", Role::kPelvis, 0},
   };
   for (const Case& k : cases) {
     const auto g = RoleFromName(k.name);
