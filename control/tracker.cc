@@ -226,7 +226,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
   c.seed = static_cast<uint64_t>(seed);
   const bool stable_pd = c.tracker == TrackerKind::kStablePd || (c.tracker == TrackerKind::kSampling && !sc.base_id && !sc.base_mixed);
-  if (c.physics.damping_in_controller && !stable_pd && ReadString(config["sim"]["damping"], f, "sim.damping") == "auto") c.physics.damping_in_controller = false;
+  if (c.physics.damping_auto) c.physics.damping_in_controller = c.tracker == TrackerKind::kSampling && stable_pd;
   if (c.physics.damping_in_controller && !stable_pd) {
     throw InputError(f, LineOf(config["sim"]["damping"]), "sim.damping controller needs the stable PD law (control.tracker spd, or sampling with base spd)");
   }

@@ -70,6 +70,14 @@ struct Geom {
   }
 };
 
+// Per segment, the index of its first end site in a SkeletonPose's end_site_positions (segments
+// in order, each one's end sites in order); the last entry is the number of end sites.
+std::vector<int> EndSiteBase(const model::Skeleton& sk) {
+  std::vector<int> base(sk.num_segments() + 1, 0);
+  for (int s = 0; s < sk.num_segments(); ++s) base[s + 1] = base[s] + static_cast<int>(sk.segments()[s].end_sites.size());
+  return base;
+}
+
 // Roles of segments whose names follow no known convention, from their place in the standing
 // reference posture: below the root are legs (thigh, shin, foot, toe by the height of their
 // proximal joint), the central chain up from the root is spine, chest (where arms branch off),
@@ -105,8 +113,7 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
   auto rel = [&](int s) { return (p[s].z() - lo) / height; };
   // How far (standing heights) the subtree of s (its joints and end sites) reaches from its
   // parent's joint.
-  std::vector<int> first_end(ns + 1, 0);
-  for (int s = 0; s < ns; ++s) first_end[s + 1] = first_end[s] + static_cast<int>(sk.segments()[s].end_sites.size());
+  const std::vector<int> first_end = EndSiteBase(sk);
   auto reach = [&](int b) {
     const int parent = sk.parent_of(model::SegmentIndex(b)).value();
     double far = 0;
@@ -152,6 +159,12 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
   }
   std::vector<bool> on_central(ns, false);
   for (int s : central) on_central[s] = true;
+  // The reach of each side branch leaving the central chain (-1 for every other segment).
+  std::vector<double> branch_reach(ns, -1.0);
+  for (int s = 0; s < ns; ++s) {
+    const int parent = sk.parent_of(model::SegmentIndex(s)).value();
+    if (parent >= 0 && on_central[parent] && !on_central[s]) branch_reach[s] = reach(s);
+  }
   // Where each segment's branch leaves the central chain, and its index along the branch.
   std::vector<int> branch_index(ns, -1);
   std::vector<bool> leg(ns, false);
@@ -201,7 +214,7 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
     int branches = 0;
     for (model::JointIndex cj : sk.segments()[central[k]].child_joints) {
       const int c = sk.joint(cj).child.value();
-      branches += !on_central[c] && reach(c) >= kLimbReach ? 1 : 0;
+      branches += branch_reach[c] >= kLimbReach ? 1 : 0;
     }
     if (branches >= 2) arms_at = static_cast<int>(k);
   }
@@ -211,7 +224,7 @@ void GuessRolesFromGeometry(const model::Skeleton& sk, const model::SkeletonPose
     const int parent = sk.parent_of(model::SegmentIndex(s)).value();
     if (parent < 0) continue;
     const bool below_head = named[parent] && (*info)[parent].role == Role::kHead;
-    (*attached)[s] = !named[s] && (below_head || (*attached)[parent] || (on_central[parent] && !on_central[s] && reach(s) < kLimbReach));
+    (*attached)[s] = !named[s] && (below_head || (*attached)[parent] || (branch_reach[s] >= 0 && branch_reach[s] < kLimbReach));
   }
   for (int s = 0; s < ns; ++s) {
     if (!simulated[s] || named[s] || s == root) continue;
@@ -313,9 +326,8 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   if (damping != "controller" && damping != "integrator" && damping != "auto") {
     throw InputError(f, LineOf(n["damping"]), "expected sim.damping auto, integrator or controller, got '" + damping + "'");
   }
-  // auto: the controller for the sampling tracker (control.tracker's reader keeps the integrator
-  // when its base law is not stable PD), the integrator for the others.
-  p.damping_in_controller = damping == "controller" || (damping == "auto" && sampling);
+  p.damping_in_controller = damping == "controller";
+  p.damping_auto = damping == "auto";
   return p;
 }
 
@@ -961,8 +973,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // segment-frame offset v becomes scale * R_WF * v.
   auto local = [&](const Eigen::Vector3d& v_file) -> Eigen::Vector3d { return c.scale_ * (c.R_WF_ * v_file); };
   std::vector<std::vector<Geom>> geoms(ns);
-  std::vector<int> end_site_base(ns, 0);
-  for (int s = 1; s < ns; ++s) end_site_base[s] = end_site_base[s - 1] + static_cast<int>(skeleton.segments()[s - 1].end_sites.size());
+  const std::vector<int> end_site_base = EndSiteBase(skeleton);
   // Foot points in the world: the ankle, the descendant point farthest ahead (the toe tip) and the
   // lowest descendant point.
   struct FootPoints {

@@ -56,6 +56,9 @@ struct PhysicsOptions {
   // false (default): MuJoCo's Euler integrator, implicitly, at the price of a second
   // factorization of the mass matrix every step.
   bool damping_in_controller = false;
+  // sim.damping auto: the reader of the tracker's config decides damping_in_controller (the
+  // controller for the sampling tracker on its stable PD base, the integrator otherwise).
+  bool damping_auto = false;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization
