@@ -3,7 +3,7 @@ BUILD_DIR ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: deps configure build demo test test-all test-sanitize fuzz bench install clean
+.PHONY: deps configure build demo test test-all configure-sanitize test-sanitize fuzz bench install clean
 
 deps:
 	@bash scripts/install-deps.sh
@@ -23,19 +23,29 @@ test: build
 test-all: build
 	@cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 
-# The whole suite under AddressSanitizer and UndefinedBehaviorSanitizer, in build-sanitize/.
-# -O1 -g1 compiles faster than RelWithDebInfo and still gives ASan's stacks file and line. The
-# Interop tests only run Blender and node on files charsim wrote (`make test` runs them).
-test-sanitize: deps
-	@cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=None "-DCMAKE_CXX_FLAGS=-O1 -g1" -DCHARSIM_SANITIZE=ON -DCHARSIM_BUILD_BENCH=OFF >/dev/null
-	@cmake --build build-sanitize -j $(JOBS)
-	@cd build-sanitize && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -E '^Interop[.]'
+# One clang-14 build in build-sanitize/ serves both `make test-sanitize` and `make fuzz`: the
+# whole suite under AddressSanitizer and UndefinedBehaviorSanitizer, plus the libFuzzer targets
+# (coverage instrumentation on every object). -O1 -g1 compiles faster than RelWithDebInfo and
+# still gives ASan's stacks file and line. The Interop tests only run Blender and node on files
+# charsim wrote (`make test` runs them).
+SANITIZE_DIR := build-sanitize
+SANITIZE_FLAGS := -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=None "-DCMAKE_CXX_FLAGS=-O1 -g1" \
+  -DCHARSIM_SANITIZE=ON -DCHARSIM_BUILD_FUZZ=ON -DCHARSIM_BUILD_BENCH=OFF
+FUZZ_TARGETS := bvh_fuzz keyframe_fuzz config_fuzz experiment_fuzz
 
+configure-sanitize:
+	@bash scripts/install-deps.sh --fuzz
+	@cmake -S . -B $(SANITIZE_DIR) $(SANITIZE_FLAGS) >/dev/null
 
-# libFuzzer targets for the BVH, keyframe and config readers (clang), each run FUZZ_SECONDS.
+test-sanitize: configure-sanitize
+	@cmake --build $(SANITIZE_DIR) -j $(JOBS)
+	@cd $(SANITIZE_DIR) && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -E '^Interop[.]'
+
+# The libFuzzer targets for the BVH, keyframe, config and experiment readers, each run FUZZ_SECONDS.
 FUZZ_SECONDS ?= 60
-fuzz:
-	@bash scripts/fuzz.sh $(FUZZ_SECONDS)
+fuzz: configure-sanitize
+	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target $(FUZZ_TARGETS)
+	@bash scripts/fuzz.sh $(FUZZ_SECONDS) $(SANITIZE_DIR)
 
 bench: build
 	@bash scripts/bench.sh $(BUILD_DIR)

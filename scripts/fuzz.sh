@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
-# `make fuzz FUZZ_SECONDS=N`: builds the libFuzzer targets (BVH, keyframe, config, experiment) with clang (ASan + UBSan) in
-# build-fuzz/ and runs each for N seconds on a fresh corpus seeded with ../shared/mocap (edge files
-# and the first 20 kB of each train clip, when present), tests/data/bad and the project's configs.
-# A crash, a leak, a sanitizer report or an input (at most 64 kB) slower than 2 s fails the run.
+# `make fuzz FUZZ_SECONDS=N` builds the libFuzzer targets (BVH, keyframe, config, experiment) with
+# clang (ASan + UBSan) in the sanitized build, then calls this script with N and that build's
+# folder: it runs each target for N seconds on a fresh corpus seeded with ../shared/mocap (edge
+# files and the first 20 kB of each train clip, when present), tests/data/bad and the project's
+# configs. A crash, a leak, a sanitizer report or an input (at most 64 kB) slower than 2 s fails
+# the run.
 set -euo pipefail
 seconds="${1:-60}"
-bash scripts/install-deps.sh --fuzz
-cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCHARSIM_SANITIZE=ON \
-  -DCHARSIM_BUILD_FUZZ=ON -DCHARSIM_BUILD_TESTS=OFF -DCHARSIM_BUILD_BENCH=OFF >/dev/null
-cmake --build build-fuzz -j "$(nproc)" --target bvh_fuzz keyframe_fuzz config_fuzz experiment_fuzz
-corpus=build-fuzz/corpus
+build="${2:-build-sanitize}"
+for target in bvh keyframe config experiment; do
+  [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
+done
+corpus="$build/corpus"
 rm -rf "$corpus"
 mkdir -p "$corpus"/bvh "$corpus"/keyframe "$corpus"/config "$corpus"/experiment
 for f in ../shared/mocap/edge/*.bvh; do [ -f "$f" ] && cp "$f" "$corpus/bvh/"; done
@@ -20,7 +22,7 @@ cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/dat
 cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
 for target in bvh keyframe config experiment; do
   echo "fuzz: $target for ${seconds} s"
-  "build-fuzz/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
+  "$build/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
     -print_final_stats=1 "$corpus/$target" 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" || true
   # libFuzzer writes crash-*/leak-*/timeout-*/oom-* files for its findings.
   if [ -n "$(find . -maxdepth 1 \( -name 'crash-*' -o -name 'leak-*' -o -name 'timeout-*' -o -name 'oom-*' \) -print -quit)" ]; then

@@ -1,4 +1,4 @@
-# libFuzzer targets (clang only): `make fuzz FUZZ_SECONDS=N` builds them in build-fuzz/ and runs each.
+# libFuzzer targets (clang only): `make fuzz FUZZ_SECONDS=N` builds them in build-sanitize/ and runs each.
 foreach(target bvh keyframe config)
   add_executable(${target}_fuzz ${target}_fuzz.cc)
   target_include_directories(${target}_fuzz PRIVATE ${PROJECT_SOURCE_DIR})
