@@ -7,10 +7,7 @@
 # the run.
 set -euo pipefail
 seconds="${1:-60}"
-build="${2:-build-sanitize}"
-for target in bvh keyframe config experiment; do
-  [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
-done
+build="${2:?usage: fuzz.sh SECONDS BUILD_DIR (make fuzz passes both)}"
 corpus="$build/corpus"
 rm -rf "$corpus"
 mkdir -p "$corpus"/bvh "$corpus"/keyframe "$corpus"/config "$corpus"/experiment
@@ -21,6 +18,7 @@ cp configs/motions/*.yaml tests/data/bad/*.yaml "$corpus/keyframe/"
 cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/data/bad/*.yaml "$corpus/config/"
 cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
 for target in bvh keyframe config experiment; do
+  [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
   echo "fuzz: $target for ${seconds} s"
   "$build/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
     -print_final_stats=1 "$corpus/$target" 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" || true
