@@ -121,6 +121,7 @@ control:
     prune: true              # stop a rollout once its cost passes what every elite's and survivor's cost
                              #   is known to be under; exact: the same choices and bits as false, fewer steps
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
+    backtracks_per_second: 6 # of clip: a longer clip's budget, where that is more than max_backtracks
     backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
     backtrack_farther: 2     # a further backtrack from the same window backs up this many times as far
                              #   (2: 2, 4, 8 windows; 1: always backtrack_windows)

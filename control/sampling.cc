@@ -301,7 +301,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     layers[0][0].state->Save(m, d0.get());
   }
   std::vector<int> attempts(n_windows, 0);
-  int backtracks_left = sc.max_backtracks;
+  // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
+  // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
+  out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
+  int backtracks_left = out.backtrack_budget;
   const int survivors = std::max(1, sc.survivors);
 
   struct Candidate {

@@ -180,6 +180,10 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (!(sc.screen > 0 && sc.screen <= 1)) throw InputError(f, LineOf(sn["screen"]), fmt::format("expected control.sampling.screen in (0, 1], got {}", sc.screen));
   sc.prune = ReadBool(sn["prune"], f, "control.sampling.prune");
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
+  sc.backtracks_per_second = ReadDouble(sn["backtracks_per_second"], f, "control.sampling.backtracks_per_second");
+  if (!(sc.backtracks_per_second >= 0 && sc.backtracks_per_second <= 1000)) {
+    throw InputError(f, LineOf(sn["backtracks_per_second"]), fmt::format("expected control.sampling.backtracks_per_second in [0, 1000], got {}", sc.backtracks_per_second));
+  }
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
   sc.backtrack_farther = whole("backtrack_farther", 1, 4);
   sc.survivors = whole("survivors", 1, 1000);
@@ -491,6 +495,7 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
     r["windows"] = sampling->windows;
     r["window_searches"] = sampling->window_searches;
     r["backtracks"] = sampling->backtracks;
+    r["backtrack_budget"] = sampling->backtrack_budget;
     r["failed_windows"] = sampling->failed_windows;
     r["rollout_steps"] = sampling->rollout_steps;
     r["pruned_rollouts"] = sampling->pruned_rollouts;

@@ -82,6 +82,7 @@ struct SamplingConfig {
   bool prune = true;    // stop rollouts that can be neither elites nor survivors (changes no choice)
   std::array<double, sim::kNumRoles> sigma{};  // rad per role; 0: not corrected
   int max_backtracks = 40, backtrack_windows = 2;
+  double backtracks_per_second = 6;  // of clip: a long clip's budget, where more than max_backtracks
   int backtrack_farther = 2;  // each further backtrack from the same window backs up this many times as far
   int backtrack_samples = 2;  // a backed-up window's samples multiply by this per attempt
   int survivors = 3;  // states kept per window boundary (SAMCON's saved samples), each searched on

@@ -252,6 +252,27 @@ TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }
 
+TEST(Sampling, TheBacktrackBudgetGrowsWithTheClipsLength) {
+  // Every sample falls (a root drift limit of 1 mm), so the search spends its whole budget:
+  // max_backtracks on a short clip, backtracks_per_second x the clip's length where that is more.
+  const model::Clip clip = ShortWalk(1.2);
+  YAML::Node config = SmallSearch();
+  for (const char* s : {"fall.root_drift=0.001", "control.sampling.lookahead=0", "control.sampling.samples=2", "control.sampling.elites=1",
+                        "control.sampling.max_backtracks=2", "control.sampling.backtracks_per_second=0"}) {
+    SetConfigValue(config, s);
+  }
+  YAML::Node longer = YAML::Clone(config);
+  SetConfigValue(longer, "control.sampling.backtracks_per_second=5");
+  const TrackResult a = Track(clip, config, Threads(1));
+  const TrackResult b = Track(clip, longer, Threads(1));
+  const double length = b.report["simulated_s"].get<double>();
+  EXPECT_EQ(a.report["backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(a.report["backtracks"].get<int>(), 2);
+  EXPECT_NEAR(b.report["backtrack_budget"].get<int>(), 5 * length, 0.5) << length;
+  EXPECT_GT(b.report["backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(b.report["backtracks"], b.report["backtrack_budget"]);
+}
+
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
   // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
@@ -327,7 +348,8 @@ TEST(Sampling, BadSettingsAreErrors) {
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
-                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.balance.stance=fast"}) {
+                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtracks_per_second=-1",
+                                "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
