@@ -21,6 +21,9 @@ sim:
                              #   | auto: stance for the sampling tracker, lowest for the others
   supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
                              #   platform the actor stood on); off: the floor only
+  treadmill: auto            # auto: where the stance feet slide at a steady speed for 2 s or more (a
+                             #   treadmill), track in the belt's frame (the root moved by the belt's
+                             #   travel) and write the output back on the belt; off: the frames as they are
   damping: auto              # where joint damping acts: integrator (MuJoCo's implicit Euler damping: a second
                              #   factorization of the mass matrix every step) | controller (stable PD laws only:
                              #   taken implicitly in the stable PD step, applied as a passive force; the sampling

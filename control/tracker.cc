@@ -13,6 +13,7 @@
 #include "model/error.h"
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
+#include "sim/belt.h"
 
 namespace charsim::control {
 namespace {
@@ -252,7 +253,7 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
   return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion);
 }
 
-TrackResult Track(const model::Clip& clip, const YAML::Node& config, const TrackHooks& hooks) {
+TrackResult Track(const model::Clip& input, const YAML::Node& config, const TrackHooks& hooks) {
   const Progress& progress = hooks.progress;
   TrackLog* const log = hooks.log;
   const FrameObserver& on_frame = hooks.on_frame;
@@ -260,9 +261,20 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   const auto wall_start = std::chrono::steady_clock::now();
   TrackConfig tc = ReadTrackConfig(config);
   tc.character.source = character_source;
-  if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
+  if (input.motion.frames.empty()) throw InputError(input.source, 0, "expected a motion with frames, got none");
 
-  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  sim::CompiledModel compiled = CompileForTrack(input, tc);
+  // A clip captured on a treadmill is tracked in the belt's frame (see sim/belt.h), compiled
+  // again there (its supports and floor are where the feet now stand still).
+  sim::Belt belt;
+  std::optional<model::Clip> off_belt;
+  if (tc.physics.treadmill && !input.keyframes) belt = sim::InferBelt(compiled, input.motion);
+  if (belt.found()) {
+    off_belt = input;
+    sim::ShiftRoots(compiled, belt, +1, &off_belt->motion);
+    compiled = CompileForTrack(*off_belt, tc);
+  }
+  const model::Clip& clip = off_belt ? *off_belt : input;
   const mjModel* m = compiled.model();
   sim::MjDataPtr data(mj_makeData(m));
   // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.
@@ -488,6 +500,8 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["ground_shift_m"] = compiled.ground_shift();
   r["support_cells"] = compiled.num_support_cells();
   r["support_boxes"] = compiled.num_support_boxes();
+  r["treadmill_s"] = belt.moving_s;
+  r["treadmill_speed_m_s"] = belt.speed_m_s;
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
@@ -522,6 +536,8 @@ TrackResult Track(const model::Clip& clip, const YAML::Node& config, const Track
   r["seed"] = tc.seed;
   r["charsim_version"] = kVersion;
   r["mujoco_version"] = mj_versionString();
+  // Back on the belt: the output runs in place where the input did.
+  sim::ShiftRoots(compiled, belt, -1, &result.motion);
   return result;
 }
 

@@ -156,11 +156,12 @@ int LeadingJumpFrames(const model::Clip& clip);
 sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc);
 
 // Called at every recorded frame (output rate) with the simulated state, e.g. to show a run live.
-// It may throw to stop the run; Track lets the exception through after freeing what it holds.
+// On a treadmill clip (sim.treadmill, see sim/belt.h) the state is in the belt's frame. It may throw to stop the run; Track lets the exception through after freeing what it holds.
 using FrameObserver = std::function<void(double t, const mjModel* m, const mjData* d)>;
 
 // Compiles the clip's skeleton with the config's character, then steps physics at
-// sim.timestep with the controller at control.rate, the reference sampled at the exact time.
+// sim.timestep with the controller at control.rate, the reference sampled at the exact time. A
+// frame clip on a treadmill is tracked in the belt's frame and its output put back on the belt.
 // Throws InputError for bad config values; never throws inside the step loop.
 // hooks.log (may be null) receives what a replay needs; hooks.character_source names the file
 // that set the character's joint overrides, for errors found only once the skeleton is known.

@@ -15,6 +15,7 @@
 #include "model/error.h"
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
+#include "sim/samples.h"
 
 namespace charsim::sim {
 namespace {
@@ -317,6 +318,9 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   const std::string supports = ReadString(n["supports"], f, "sim.supports");
   if (supports != "auto" && supports != "off") throw InputError(f, LineOf(n["supports"]), "expected sim.supports auto or off, got '" + supports + "'");
   p.supports = supports == "auto";
+  const std::string treadmill = ReadString(n["treadmill"], f, "sim.treadmill");
+  if (treadmill != "auto" && treadmill != "off") throw InputError(f, LineOf(n["treadmill"]), "expected sim.treadmill auto or off, got '" + treadmill + "'");
+  p.treadmill = treadmill == "auto";
   const std::string floor = ReadString(n["floor"], f, "sim.floor");
   if (floor != "auto" && floor != "stance" && floor != "lowest") {
     throw InputError(f, LineOf(n["floor"]), "expected sim.floor auto, stance or lowest, got '" + floor + "'");
@@ -448,26 +452,10 @@ namespace {
 constexpr double kStillWindow = 0.1, kStillRise = 0.015, kStillSlide = 0.03;
 constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10, kSupportMergeTolerance = 0.01;
 
-}  // namespace
-
-namespace {
-
-// Every colliding geom of the body sampled over the frames (at most about 6000, evenly spread),
-// after the compiled model's ground shift.
-struct GeomSample {
-  double low, x, y, ex, ey;  // lowest point; centre; horizontal half extents
-};
-struct MotionSamples {
-  std::vector<int> colliding;                   // geom ids
-  std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
-  std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
-  std::vector<double> body_low;                 // per sampled frame: the body's lowest point
-  double frame_dt = 0;                          // s between sampled frames
-  int still_window = 1;                         // kStillWindow in sampled frames (StillWindow)
-};
-
 // A still window of +-`seconds` in sampled frames (at least one).
 int StillWindow(const MotionSamples& ms, double seconds) { return std::max(1, static_cast<int>(std::lround(seconds / ms.frame_dt))); }
+
+}  // namespace
 
 MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) {
   const mjModel* m = c.model();
@@ -475,6 +463,7 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
   const int n_frames = motion.num_frames();
   const int stride = std::max(1, n_frames / 6000);
   const int n = (n_frames + stride - 1) / stride;
+  ms.stride = stride;
   ms.frame_dt = stride * motion.frame_time;
   ms.still_window = StillWindow(ms, kStillWindow);
   for (int g = 0; g < m->ngeom; ++g) {
@@ -512,6 +501,8 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
   }
   return ms;
 }
+
+namespace {
 
 // Whether foot geom k stands at sampled frame i: still over +-still_window (see kStillWindow)
 // and within kSupportTolerance of the body's lowest point.

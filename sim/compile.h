@@ -46,6 +46,9 @@ struct PhysicsOptions {
   // Supports the motion stood on above the floor (a step, a platform), inferred from the frames
   // and added as boxes (sim.supports auto); off: the floor only.
   bool supports = true;
+  // A treadmill under the frames (sim.treadmill auto; see belt.h): the tracker follows the clip in
+  // the belt's frame and writes its output back on the belt; off: the frames as they are.
+  bool treadmill = true;
   // Where the frames' floor is (sim.floor): true: the height the feet stand at (FloorFromStances);
   // false: the lowest point any frame reaches. sim.floor auto: stance for the sampling tracker
   // (the body stands on its own feet), lowest for the others (their root may be held at the

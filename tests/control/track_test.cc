@@ -2,6 +2,7 @@
 // determinism, the report's keys.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <sstream>
 
 #include "control/tracker.h"
@@ -72,7 +73,8 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   const TrackResult r = TrackWith("configs/motions/stand.yaml");
   for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
                         "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
-                        "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells"}) {
+                        "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells",
+                        "treadmill_s", "treadmill_speed_m_s"}) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
@@ -83,24 +85,29 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
 }
 
+// The standing posture as a 60 Hz frame clip of frames 0..last, frame k's root moved by
+// `world_offset(k)` (world m).
+model::Clip MovedStand(int last, const std::function<Eigen::Vector3d(int)>& world_offset) {
+  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const sim::CompiledModel c = CompileForTrack(clip, ReadTrackConfig(DefaultConfig()));
+  const model::Posture base = clip.motion.frames.front();
+  clip.keyframes.reset();
+  clip.motion.frame_time = 1.0 / 60;
+  clip.motion.frames.clear();
+  for (int k = 0; k <= last; ++k) {
+    model::Posture p = base;
+    p.root_position += c.R_WF().transpose() * world_offset(k) / c.scale();
+    clip.motion.frames.push_back(p);
+  }
+  return clip;
+}
+
 TEST(Track, TheCharacterStandsOnTheSupportItsMotionStoodOn) {
   // The standing posture on a 0.2 m step for 1.5 s, then on the floor 0.6 m away: with the
   // inferred support the character stands on the step until the reference jumps away (a drift
   // fall at 1.5 s); on the floor alone it drops 0.2 m and its feet touch the floor while the
   // reference's are 0.2 m up, a fall at once.
-  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
-  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
-  const sim::CompiledModel flat = CompileForTrack(clip, tc);
-  const model::Posture base = clip.motion.frames.front();
-  clip.keyframes.reset();
-  clip.motion.frame_time = 1.0 / 60;
-  clip.motion.frames.clear();
-  for (int k = 0; k <= 120; ++k) {
-    model::Posture p = base;
-    const Eigen::Vector3d offset = k < 90 ? Eigen::Vector3d(0, 0, 0.2) : Eigen::Vector3d(0.6, 0, 0);
-    p.root_position += flat.R_WF().transpose() * offset / flat.scale();
-    clip.motion.frames.push_back(p);
-  }
+  const model::Clip clip = MovedStand(120, [](int k) { return k < 90 ? Eigen::Vector3d(0, 0, 0.2) : Eigen::Vector3d(0.6, 0, 0); });
   const TrackResult on_step = Track(clip, DefaultConfig());
   EXPECT_GT(on_step.report["support_cells"].get<int>(), 4);
   EXPECT_GT(on_step.report["fall_time_s"].get<double>(), 1.45) << on_step.report.dump(2);
@@ -109,6 +116,32 @@ TEST(Track, TheCharacterStandsOnTheSupportItsMotionStoodOn) {
   const TrackResult floor = Track(clip, off);
   EXPECT_EQ(floor.report["support_cells"].get<int>(), 0);
   EXPECT_LT(floor.report["fall_time_s"].get<double>(), 0.5) << floor.report.dump(2);
+}
+
+TEST(Track, AClipOnATreadmillIsTrackedInTheBeltsFrameAndWrittenBackOnIt) {
+  // The standing posture carried by a belt at 1.2 m/s for 5 s (the feet slide with it). Tracked
+  // in the belt's frame the character simply stands, and its output slides with the belt as the
+  // input does; with sim.treadmill off it must drag its feet over the floor after the reference.
+  const model::Clip clip = MovedStand(300, [](int k) { return Eigen::Vector3d(-1.2 * k / 60.0, 0, 0); });
+  const double scale = CompileForTrack(clip, ReadTrackConfig(DefaultConfig())).scale();
+  const TrackResult belt = Track(clip, DefaultConfig());
+  EXPECT_TRUE(belt.report["success"].get<bool>()) << belt.report.dump(2);
+  EXPECT_GT(belt.report["treadmill_s"].get<double>(), 4.0);
+  EXPECT_NEAR(belt.report["treadmill_speed_m_s"].get<double>(), 1.2, 0.05);
+  EXPECT_LT(belt.report["mpjpe_m"].get<double>(), 0.05);
+  ASSERT_EQ(belt.motion.num_frames(), clip.motion.num_frames());
+  // The output is back on the belt: its root where the input's is, within a few cm, every frame.
+  double worst = 0;
+  for (int k = 0; k < belt.motion.num_frames(); ++k) {
+    worst = std::max(worst, scale * (belt.motion.frames[k].root_position - clip.motion.frames[k].root_position).norm());
+  }
+  EXPECT_LT(worst, 0.05);
+  YAML::Node off = DefaultConfig();
+  SetConfigValue(off, "sim.treadmill=off");
+  const TrackResult dragged = Track(clip, off);
+  EXPECT_EQ(dragged.report["treadmill_s"].get<double>(), 0.0);
+  EXPECT_TRUE(dragged.report["fell"].get<bool>());
+  EXPECT_GT(dragged.report["mpjpe_m"].get<double>(), 3 * belt.report["mpjpe_m"].get<double>()) << dragged.report.dump(2);
 }
 
 TEST(Track, PlainPdAtTheSameGainsIsTracked) {

@@ -1,0 +1,148 @@
+#include "sim/belt.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sim/samples.h"
+
+namespace charsim::sim {
+namespace {
+
+// The lowest foot geom at a sampled frame touches the ground when its lowest point is within
+// kContactHeight of the lowest point the body reaches within +-kBeltWindow (the floor or the
+// belt under it) and it rises or sinks slower than kContactRise. (Only the lowest: a swing foot
+// that skims the floor moves forward at twice the body's speed.)
+constexpr double kContactHeight = 0.03, kContactRise = 0.3;
+// The belt's velocity is averaged over +-kSmoothing s, so that it starts and stops smoothly.
+constexpr double kSmoothing = 0.25;
+
+struct Velocity {
+  double x = 0, y = 0;
+  bool moving = false;
+};
+
+double Median(std::vector<double>* v) {
+  auto mid = v->begin() + v->size() / 2;
+  std::nth_element(v->begin(), mid, v->end());
+  return *mid;
+}
+
+}  // namespace
+
+Eigen::Vector2d Belt::At(double t) const {
+  if (shift.empty()) return Eigen::Vector2d::Zero();
+  const double u = std::clamp(t / frame_time, 0.0, static_cast<double>(shift.size() - 1));
+  const size_t i = std::min(static_cast<size_t>(u), shift.size() - 1);
+  if (i + 1 >= shift.size()) return shift.back();
+  const double a = u - static_cast<double>(i);
+  return (1 - a) * shift[i] + a * shift[i + 1];
+}
+
+Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
+  if (motion.num_frames() < 3) return {};
+  const MotionSamples ms = SampleMotion(c, motion);
+  const int n = static_cast<int>(ms.frames.size());
+  const double dt = ms.frame_dt;
+  if (n < 3) return {};
+  const int w = std::max(1, static_cast<int>(std::lround(kBeltWindow / dt)));
+  // The contact's horizontal velocity, per sampled frame (at most one).
+  std::vector<std::vector<Eigen::Vector2d>> contacts(n);
+  for (int i = 1; i + 1 < n; ++i) {
+    double floor = INFINITY;
+    for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) floor = std::min(floor, ms.body_low[j]);
+    int lowest = -1;
+    for (size_t k = 0; k < ms.colliding.size(); ++k) {
+      if (ms.foot[k] && (lowest < 0 || ms.frames[i][k].low < ms.frames[i][lowest].low)) lowest = static_cast<int>(k);
+    }
+    if (lowest < 0) continue;
+    const GeomSample &s = ms.frames[i][lowest], &a = ms.frames[i - 1][lowest], &b = ms.frames[i + 1][lowest];
+    if (s.low > floor + kContactHeight || std::abs(b.low - a.low) > 2 * dt * kContactRise) continue;
+    contacts[i].emplace_back((b.x - a.x) / (2 * dt), (b.y - a.y) / (2 * dt));
+  }
+  // The median contact velocity around each frame, where enough contacts agree on it.
+  std::vector<Velocity> v(n);
+  std::vector<double> xs, ys;
+  for (int i = 0; i < n; ++i) {
+    xs.clear();
+    ys.clear();
+    for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) {
+      for (const Eigen::Vector2d& q : contacts[j]) {
+        xs.push_back(q.x());
+        ys.push_back(q.y());
+      }
+    }
+    if (xs.size() < 3) continue;
+    const std::vector<double> all_x = xs, all_y = ys;
+    const double mx = Median(&xs), my = Median(&ys), speed = std::hypot(mx, my);
+    if (speed < kBeltMinSpeed) continue;
+    size_t agree = 0;
+    for (size_t q = 0; q < all_x.size(); ++q) agree += (all_x[q] * mx + all_y[q] * my) / speed >= 0.5 * speed;
+    if (agree >= kBeltAgreement * all_x.size()) v[i] = {mx, my, true};
+  }
+  // Runs of a moving belt; a gap between two runs of about the same velocity is bridged.
+  std::vector<std::pair<int, int>> runs;  // [first, last]
+  for (int i = 0; i < n; ++i) {
+    if (!v[i].moving) continue;
+    if (!runs.empty() && runs.back().second == i - 1) {
+      runs.back().second = i;
+      continue;
+    }
+    if (!runs.empty() && (i - runs.back().second) * dt <= kBeltMaxGap) {
+      const Velocity& e = v[runs.back().second];
+      const double speed = std::max(std::hypot(e.x, e.y), std::hypot(v[i].x, v[i].y));
+      if (std::hypot(e.x - v[i].x, e.y - v[i].y) <= kBeltBridgeTolerance * speed) {
+        const int g0 = runs.back().second;
+        for (int j = g0 + 1; j < i; ++j) {
+          const double a = static_cast<double>(j - g0) / (i - g0);
+          v[j] = {(1 - a) * e.x + a * v[i].x, (1 - a) * e.y + a * v[i].y, true};
+        }
+        runs.back().second = i;
+        continue;
+      }
+    }
+    runs.emplace_back(i, i);
+  }
+  std::vector<Eigen::Vector2d> belt(n, Eigen::Vector2d::Zero());
+  double moving_s = 0, speed_sum = 0;
+  for (const auto& [first, last] : runs) {
+    if ((last - first + 1) * dt < kBeltMinRun) continue;
+    for (int i = first; i <= last; ++i) {
+      belt[i] = {v[i].x, v[i].y};
+      speed_sum += std::hypot(v[i].x, v[i].y);
+    }
+    moving_s += (last - first + 1) * dt;
+  }
+  if (moving_s == 0) return {};
+  // Smoothed, then integrated (trapezoid rule): the root goes against the belt.
+  const int h = std::max(0, static_cast<int>(std::lround(kSmoothing / dt)));
+  std::vector<Eigen::Vector2d> smooth(n, Eigen::Vector2d::Zero());
+  for (int i = 0; i < n; ++i) {
+    const int j0 = std::max(0, i - h), j1 = std::min(n - 1, i + h);
+    for (int j = j0; j <= j1; ++j) smooth[i] += belt[j];
+    smooth[i] /= (j1 - j0 + 1);
+  }
+  std::vector<Eigen::Vector2d> sampled(n, Eigen::Vector2d::Zero());
+  for (int i = 1; i < n; ++i) sampled[i] = sampled[i - 1] - 0.5 * dt * (smooth[i - 1] + smooth[i]);
+  Belt out;
+  out.frame_time = motion.frame_time;
+  out.moving_s = moving_s;
+  out.speed_m_s = speed_sum * dt / moving_s;
+  out.shift.resize(motion.num_frames());
+  for (int f = 0; f < motion.num_frames(); ++f) {
+    const int i = std::min(f / ms.stride, n - 1), i1 = std::min(i + 1, n - 1);
+    const double a = i1 == i ? 0.0 : static_cast<double>(f - i * ms.stride) / ms.stride;
+    out.shift[f] = (1 - a) * sampled[i] + a * sampled[i1];
+  }
+  return out;
+}
+
+void ShiftRoots(const CompiledModel& c, const Belt& belt, double sign, model::Motion* motion) {
+  if (!belt.found()) return;
+  const Eigen::Matrix3d to_file = c.R_WF().transpose() / c.scale();
+  for (int f = 0; f < motion->num_frames(); ++f) {
+    const Eigen::Vector2d s = belt.At(f * motion->frame_time);
+    motion->frames[f].root_position += sign * (to_file * Eigen::Vector3d(s.x(), s.y(), 0));
+  }
+}
+
+}  // namespace charsim::sim

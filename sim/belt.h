@@ -1,0 +1,47 @@
+// Treadmill clips (sim.treadmill auto). A capture on a treadmill runs in place while the stance
+// feet slide backwards with the belt: on a floor that stands still no body can do that, and a
+// tracker falls behind at the first stance. Running on a belt of steady speed is the same physics
+// as running over still ground in the frame that moves with the belt, so the clip is tracked in
+// that frame: every frame's root moves by the distance the belt carried the feet, the stance feet
+// stand still, and the simulated motion is moved back onto the belt for the output.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "model/motion.h"
+#include "sim/compile.h"
+
+namespace charsim::sim {
+
+// A belt is found where the feet in ground contact slide at a steady velocity: at least
+// kBeltMinSpeed (m/s), the median of the contact samples within +-kBeltWindow s, agreed on by
+// kBeltAgreement of them (each moving at least half that speed along it), for at least kBeltMinRun
+// s in a row. Stretches of a run where too few feet touch (flight, a change of step) are bridged
+// when the belt's velocity on both sides differs by less than kBeltBridgeTolerance of its speed
+// and they are at most kBeltMaxGap s apart. Deliberate slides (a dance's glide) last less than
+// kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most.
+inline constexpr double kBeltMinSpeed = 0.3, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
+inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0;
+
+struct Belt {
+  // Per frame of the motion it was inferred from: the world horizontal shift (m) that holds the
+  // stance feet still (minus the belt's travel so far); empty when no belt was found.
+  std::vector<Eigen::Vector2d> shift;
+  double frame_time = 0;  // s between the entries of `shift`
+  double moving_s = 0;    // seconds with the belt moving
+  double speed_m_s = 0;   // its mean speed while moving
+  bool found() const { return !shift.empty(); }
+  // The shift at time t (s): linear between frames, clamped to the motion.
+  Eigen::Vector2d At(double t) const;
+};
+
+// The belt under `motion`'s feet, from the contacts of the foot and toe geoms of `c` (its
+// sampled frames, see samples.h); not found for fewer than 3 frames.
+Belt InferBelt(const CompiledModel& c, const model::Motion& motion);
+
+// Moves every frame's root by `sign` x the belt's shift at the frame's time (file axes and units
+// of `c`): +1 takes a clip off the belt, -1 puts a simulated motion back on it.
+void ShiftRoots(const CompiledModel& c, const Belt& belt, double sign, model::Motion* motion);
+
+}  // namespace charsim::sim

@@ -1,0 +1,29 @@
+// The body's colliding geoms sampled over a motion's frames (not installed API): what the
+// inference of supports (compile.cc) and of a treadmill's belt (belt.cc) read the motion from.
+#pragma once
+
+#include <vector>
+
+#include "model/motion.h"
+#include "sim/compile.h"
+
+namespace charsim::sim {
+
+struct GeomSample {
+  double low, x, y, ex, ey;  // world m: lowest point; centre; horizontal half extents
+};
+struct MotionSamples {
+  std::vector<int> colliding;                   // geom ids
+  std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
+  std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
+  std::vector<double> body_low;                 // per sampled frame: the body's lowest point
+  int stride = 1;                               // motion frames between sampled frames
+  double frame_dt = 0;                          // s between sampled frames
+  int still_window = 1;                         // compile.cc's still window, in sampled frames
+};
+
+// Every colliding geom of the body at every `stride`-th frame (at most about 6000 sampled frames,
+// evenly spread), placed by `c` (its ground shift included).
+MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion);
+
+}  // namespace charsim::sim

@@ -1,0 +1,123 @@
+// Treadmill clips (sim/belt.h): the belt under a body it carries is found, at its speed, and
+// taking the clip off it holds the feet still; short or turning slides, still ground and the
+// real captures on still ground have none, the treadmill capture has one.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+
+#include "model/bvh.h"
+#include "model/config.h"
+#include "model/keyframe_io.h"
+#include "sim/belt.h"
+#include "sim/compile.h"
+#include "tests/test_support.h"
+
+namespace charsim::sim {
+namespace {
+
+CharacterConfig Character() { return ReadCharacterConfig(DefaultConfig()["character"], "test.yaml"); }
+PhysicsOptions Physics() { return ReadPhysicsOptions(DefaultConfig()["sim"]); }
+
+// The root's world horizontal position in frame k.
+Eigen::Vector2d RootXY(const CompiledModel& c, const model::Motion& m, int k) { return c.ToWorld(m.frames[k].root_position).head<2>(); }
+
+// The standing posture at 60 Hz for `seconds`, its root moved by `world_offset(t)` (m): the
+// feet carried over the floor with it.
+model::Clip MovedStand(const CompiledModel& c, double seconds, const std::function<Eigen::Vector3d(double)>& world_offset) {
+  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const model::Posture base = clip.motion.frames.front();
+  clip.keyframes.reset();
+  clip.motion.frame_time = 1.0 / 60;
+  clip.motion.frames.clear();
+  for (int k = 0; k <= static_cast<int>(std::lround(seconds * 60)); ++k) {
+    model::Posture p = base;
+    p.root_position += c.R_WF().transpose() * world_offset(k / 60.0) / c.scale();
+    clip.motion.frames.push_back(p);
+  }
+  return clip;
+}
+
+TEST(Belt, ABodyCarriedByABeltIsTakenOffIt) {
+  // Standing on a belt that runs at 1.2 m/s along -x for 5 s: the feet slide with it.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  const Eigen::Vector3d v(-1.2, 0, 0);
+  const model::Clip on_belt = MovedStand(c, 5.0, [&](double t) { return v * t; });
+  const Belt belt = InferBelt(c, on_belt.motion);
+  ASSERT_TRUE(belt.found());
+  ASSERT_EQ(belt.shift.size(), on_belt.motion.frames.size());
+  // Moving over the whole clip but the ends (the estimate needs contacts on both sides of a frame).
+  EXPECT_GT(belt.moving_s, 4.0);
+  EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
+  // Off the belt the body stands still in the middle of the clip (the belt's start and stop are
+  // smoothed over +-0.25 s at its ends).
+  model::Motion off = on_belt.motion;
+  ShiftRoots(c, belt, +1, &off);
+  const int a = 90, b = 210;  // 1.5 s and 3.5 s
+  EXPECT_GT((RootXY(c, on_belt.motion, b) - RootXY(c, on_belt.motion, a)).norm(), 2.3);
+  EXPECT_LT((RootXY(c, off, b) - RootXY(c, off, a)).norm(), 0.02);
+  // The shift is the belt's travel: 1.2 m/s x t against it, give or take the ramp at the start.
+  EXPECT_NEAR((belt.At(3.5) - belt.At(1.5)).x(), 2.4, 0.03);
+  EXPECT_NEAR(belt.At(1e9).x(), belt.shift.back().x(), 0);
+  EXPECT_EQ(belt.At(-1).x(), 0.0);
+  // Off the belt no belt is left; back on it, the clip is the treadmill clip again (to rounding).
+  EXPECT_FALSE(InferBelt(c, off).found());
+  ShiftRoots(c, belt, -1, &off);
+  for (int k = 0; k < off.num_frames(); ++k) {
+    EXPECT_LT((off.frames[k].root_position - on_belt.motion.frames[k].root_position).norm(), 1e-9) << k;
+  }
+}
+
+TEST(Belt, NoBeltUnderSlidesThatAreShortOrChangeDirection) {
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  // Standing still.
+  EXPECT_FALSE(InferBelt(c, MovedStand(c, 5.0, [](double) { return Eigen::Vector3d::Zero(); }).motion).found());
+  // A 2 s glide at 1.2 m/s between two still seconds (shorter than kBeltMinRun).
+  EXPECT_FALSE(InferBelt(c, MovedStand(c, 4.0, [](double t) { return Eigen::Vector3d(1.2 * std::clamp(t - 1.0, 0.0, 2.0), 0, 0); }).motion).found());
+  // Sliding back and forth at 1 m/s, turning every 1.5 s, for 6 s.
+  auto zigzag = [](double t) {
+    const double u = std::fmod(t, 3.0);
+    return Eigen::Vector3d(u < 1.5 ? u : 3.0 - u, 0, 0);
+  };
+  EXPECT_FALSE(InferBelt(c, MovedStand(c, 6.0, zigzag).motion).found());
+  // The same 4 s glide is a belt once it lasts kBeltMinRun.
+  EXPECT_TRUE(InferBelt(c, MovedStand(c, 6.0, [](double t) { return Eigen::Vector3d(1.2 * std::clamp(t - 1.0, 0.0, 4.0), 0, 0); }).motion).found());
+}
+
+TEST(Belt, NoBeltUnderTheShippedStandingMotions) {
+  // (The shipped keyframed walk is not here: its feet slide forward on the floor during stance,
+  // at up to 2 m/s, and the tracker does not look for belts under keyframed clips.)
+  for (const char* name : {"stand", "squat", "wave"}) {
+    const model::Clip clip = model::ReadMotionFile(std::string("configs/motions/") + name + ".yaml");
+    const CompiledModel c = Compile(clip.skeleton, clip.units, Character(), Physics(), &clip.motion);
+    EXPECT_FALSE(InferBelt(c, clip.motion).found()) << name;
+  }
+}
+
+TEST(Belt, OnlyTheTreadmillCaptureOfTheTrainClipsHasABelt) {
+  // arena_louise runs on a treadmill from about 9 s to its end (30 s) at about 1.5 m/s; every
+  // other clip (walks, runs, jumps, dances, a cartwheel) moves over still ground.
+  CHARSIM_REQUIRE_SHARED();
+  int treadmills = 0;
+  for (const std::string& path : charsim::testing::TrainClips()) {
+    const model::Clip clip = model::ReadMotionFile(path);
+    const CompiledModel c = Compile(clip.skeleton, clip.units, Character(), Physics(), &clip.motion);
+    const Belt belt = InferBelt(c, clip.motion);
+    if (path.find("louise") == std::string::npos) {
+      EXPECT_FALSE(belt.found()) << path << ": " << belt.moving_s << " s at " << belt.speed_m_s << " m/s";
+      continue;
+    }
+    ++treadmills;
+    ASSERT_TRUE(belt.found()) << path;
+    EXPECT_GT(belt.moving_s, 15.0);
+    EXPECT_GT(belt.speed_m_s, 1.0);
+    EXPECT_LT(belt.speed_m_s, 2.0);
+  }
+  EXPECT_EQ(treadmills, 1);
+}
+
+}  // namespace
+}  // namespace charsim::sim
