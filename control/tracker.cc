@@ -238,7 +238,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   return c;
 }
 
-sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc) {
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const std::vector<char>* belt_frames) {
   model::Units units = clip.units;
   if (!tc.character.unit.empty()) {
     const auto mpu = model::MetresPerUnit(tc.character.unit);
@@ -250,7 +250,7 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
     if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
     units.up_axis = tc.character.up[0] - 'x';
   }
-  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion);
+  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion, belt_frames);
 }
 
 TrackResult Track(const model::Clip& input, const YAML::Node& config, const TrackHooks& hooks) {
@@ -265,14 +265,15 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
 
   sim::CompiledModel compiled = CompileForTrack(input, tc);
   // A clip captured on a treadmill is tracked in the belt's frame (see sim/belt.h), compiled
-  // again there (its supports and floor are where the feet now stand still).
+  // again there (its floor and supports are where the feet now stand; on the belt, a raised deck
+  // is a support under the feet's contacts).
   sim::Belt belt;
   std::optional<model::Clip> off_belt;
   if (tc.physics.treadmill && !input.keyframes) belt = sim::InferBelt(compiled, input.motion);
   if (belt.found()) {
     off_belt = input;
     sim::ShiftRoots(compiled, belt, +1, &off_belt->motion);
-    compiled = CompileForTrack(*off_belt, tc);
+    compiled = CompileForTrack(*off_belt, tc, &belt.moving);
   }
   const model::Clip& clip = off_belt ? *off_belt : input;
   const mjModel* m = compiled.model();

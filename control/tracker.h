@@ -153,7 +153,8 @@ struct TrackLog {
 int LeadingJumpFrames(const model::Clip& clip);
 
 // Compiles the clip's skeleton with the config's character, units and up axis as Track does.
-sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc);
+// `belt_frames`: see sim::Compile.
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const std::vector<char>* belt_frames = nullptr);
 
 // Called at every recorded frame (output rate) with the simulated state, e.g. to show a run live.
 // On a treadmill clip (sim.treadmill, see sim/belt.h) the state is in the belt's frame. It may throw to stop the run; Track lets the exception through after freeing what it holds.

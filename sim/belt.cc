@@ -8,10 +8,7 @@
 namespace charsim::sim {
 namespace {
 
-// The lowest foot geom at a sampled frame touches the ground when its lowest point is within
-// kContactHeight of the lowest point the body reaches within +-kBeltWindow (the floor or the
-// belt under it) and it rises or sinks slower than kContactRise. (Only the lowest: a swing foot
-// that skims the floor moves forward at twice the body's speed.)
+// GroundContacts' thresholds (m, m/s).
 constexpr double kContactHeight = 0.03, kContactRise = 0.3;
 // The belt's velocity is averaged over +-kSmoothing s, so that it starts and stops smoothly.
 constexpr double kSmoothing = 0.25;
@@ -28,6 +25,25 @@ double Median(std::vector<double>* v) {
 }
 
 }  // namespace
+
+std::vector<int> GroundContacts(const MotionSamples& ms, double window_s) {
+  const int n = static_cast<int>(ms.frames.size());
+  const double dt = ms.frame_dt;
+  const int w = std::max(1, static_cast<int>(std::lround(window_s / dt)));
+  std::vector<int> out(n, -1);
+  for (int i = 1; i + 1 < n; ++i) {
+    double floor = INFINITY;
+    for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) floor = std::min(floor, ms.body_low[j]);
+    int lowest = -1;
+    for (size_t k = 0; k < ms.colliding.size(); ++k) {
+      if (ms.foot[k] && (lowest < 0 || ms.frames[i][k].low < ms.frames[i][lowest].low)) lowest = static_cast<int>(k);
+    }
+    if (lowest < 0) continue;
+    const GeomSample &s = ms.frames[i][lowest], &a = ms.frames[i - 1][lowest], &b = ms.frames[i + 1][lowest];
+    if (s.low <= floor + kContactHeight && std::abs(b.low - a.low) <= 2 * dt * kContactRise) out[i] = lowest;
+  }
+  return out;
+}
 
 Eigen::Vector2d Belt::At(double t) const {
   if (shift.empty()) return Eigen::Vector2d::Zero();
@@ -46,17 +62,11 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
   if (n < 3) return {};
   const int w = std::max(1, static_cast<int>(std::lround(kBeltWindow / dt)));
   // The contact's horizontal velocity, per sampled frame (at most one).
+  const std::vector<int> contact = GroundContacts(ms, kBeltWindow);
   std::vector<std::vector<Eigen::Vector2d>> contacts(n);
   for (int i = 1; i + 1 < n; ++i) {
-    double floor = INFINITY;
-    for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) floor = std::min(floor, ms.body_low[j]);
-    int lowest = -1;
-    for (size_t k = 0; k < ms.colliding.size(); ++k) {
-      if (ms.foot[k] && (lowest < 0 || ms.frames[i][k].low < ms.frames[i][lowest].low)) lowest = static_cast<int>(k);
-    }
-    if (lowest < 0) continue;
-    const GeomSample &s = ms.frames[i][lowest], &a = ms.frames[i - 1][lowest], &b = ms.frames[i + 1][lowest];
-    if (s.low > floor + kContactHeight || std::abs(b.low - a.low) > 2 * dt * kContactRise) continue;
+    if (contact[i] < 0) continue;
+    const GeomSample &a = ms.frames[i - 1][contact[i]], &b = ms.frames[i + 1][contact[i]];
     contacts[i].emplace_back((b.x - a.x) / (2 * dt), (b.y - a.y) / (2 * dt));
   }
   // The median contact velocity around each frame, where enough contacts agree on it.
@@ -103,11 +113,13 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     runs.emplace_back(i, i);
   }
   std::vector<Eigen::Vector2d> belt(n, Eigen::Vector2d::Zero());
+  std::vector<char> moving(n, 0);
   double moving_s = 0, speed_sum = 0;
   for (const auto& [first, last] : runs) {
     if ((last - first + 1) * dt < kBeltMinRun) continue;
     for (int i = first; i <= last; ++i) {
       belt[i] = {v[i].x, v[i].y};
+      moving[i] = 1;
       speed_sum += std::hypot(v[i].x, v[i].y);
     }
     moving_s += (last - first + 1) * dt;
@@ -128,7 +140,9 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
   out.moving_s = moving_s;
   out.speed_m_s = speed_sum * dt / moving_s;
   out.shift.resize(motion.num_frames());
+  out.moving.resize(motion.num_frames());
   for (int f = 0; f < motion.num_frames(); ++f) {
+    out.moving[f] = moving[std::min(f / ms.stride, n - 1)];
     const int i = std::min(f / ms.stride, n - 1), i1 = std::min(i + 1, n - 1);
     const double a = i1 == i ? 0.0 : static_cast<double>(f - i * ms.stride) / ms.stride;
     out.shift[f] = (1 - a) * sampled[i] + a * sampled[i1];

@@ -28,6 +28,8 @@ struct Belt {
   // Per frame of the motion it was inferred from: the world horizontal shift (m) that holds the
   // stance feet still (minus the belt's travel so far); empty when no belt was found.
   std::vector<Eigen::Vector2d> shift;
+  // Per frame: 1 where the belt moves (inside a run), else 0; empty when no belt was found.
+  std::vector<char> moving;
   double frame_time = 0;  // s between the entries of `shift`
   double moving_s = 0;    // seconds with the belt moving
   double speed_m_s = 0;   // its mean speed while moving

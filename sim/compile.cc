@@ -15,6 +15,7 @@
 #include "model/error.h"
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
+#include "sim/belt.h"
 #include "sim/samples.h"
 
 namespace charsim::sim {
@@ -546,9 +547,17 @@ std::vector<double> StandingHeights(const MotionSamples& ms) {
 
 }  // namespace
 
-std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion) {
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames) {
   const MotionSamples ms = SampleMotion(c, motion);
   const int n = static_cast<int>(ms.frames.size());
+  // On a belt (taken off it), the foot in ground contact stands.
+  std::vector<int> belt_contact(n, -1);
+  if (belt_frames && belt_frames->size() == motion.frames.size()) {
+    const std::vector<int> contact = GroundContacts(ms, kBeltWindow);
+    for (int i = 0; i < n; ++i) {
+      if ((*belt_frames)[static_cast<size_t>(i) * ms.stride]) belt_contact[i] = contact[i];
+    }
+  }
   using Sample = GeomSample;
   auto for_cells = [](const Sample& s, const std::function<void(int64_t)>& f) {
     const int64_t x0 = SupportCellIndex(s.x - s.ex), x1 = SupportCellIndex(s.x + s.ex);
@@ -561,7 +570,7 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   for (size_t k = 0; k < ms.colliding.size(); ++k) {
     for (int i = 0; i < n; ++i) {
       const Sample& s = ms.frames[i][k];
-      if (s.low < kSupportMin || !StandsAt(ms, i, k)) continue;
+      if (s.low < kSupportMin || (belt_contact[i] != static_cast<int>(k) && !StandsAt(ms, i, k))) continue;
       for_cells(s, [&](int64_t key) {
         auto [it, fresh] = stand.emplace(key, s.low);
         if (!fresh) it->second = std::min(it->second, s.low);
@@ -667,7 +676,7 @@ double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
 }
 
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
-                      const PhysicsOptions& physics, const model::Motion* motion) {
+                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames) {
   CompiledModel c;
   c.skeleton_ = skeleton;
   const int ns = skeleton.num_segments();
@@ -1344,7 +1353,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // InferSupports); the model is loaded again with them (world geoms: no body, joint or actuator
   // address changes).
   if (physics.ground && physics.supports && has_frames) {
-    c.supports_ = InferSupports(c, *motion);
+    c.supports_ = InferSupports(c, *motion, belt_frames);
     if (!c.supports_.empty()) {
       std::string boxes;
       c.support_boxes_ = MergeSupportBoxes(&c.supports_, character.friction, &boxes);

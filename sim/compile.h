@@ -142,7 +142,7 @@ class CompiledModel {
 
  private:
   friend CompiledModel Compile(const model::Skeleton&, const model::Units&, const CharacterConfig&,
-                               const PhysicsOptions&, const model::Motion*);
+                               const PhysicsOptions&, const model::Motion*, const std::vector<char>*);
   MjModelPtr model_;
   std::string mjcf_;
   model::Skeleton skeleton_;
@@ -180,12 +180,15 @@ std::optional<RoleGuess> RoleFromName(const std::string& name);
 // shapes and the ground shift, the axes of hinge joints, and the detection of a static root.
 // Throws InputError when a character override names no joint or MuJoCo rejects the model (the
 // message carries MuJoCo's error).
+// `belt_frames` (may be null; one entry per frame of `motion`): frames on a moving treadmill belt
+// (sim/belt.h), taken off it; their feet's ground contacts stand for the supports, as still feet
+// do (a run's stances are too short to be still for +-0.1 s).
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
-                      const PhysicsOptions& physics, const model::Motion* motion);
+                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames = nullptr);
 
 // Supports the frames stand on above the floor (sim.supports; see compile.cc): top height per
 // kSupportCell cell, for a compiled model with its ground shift. Empty when there are none.
-std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion);
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames = nullptr);
 
 // The floor under frames whose feet stand at `heights` (m; the lowest point of the still feet,
 // one per frame where a foot stands, see compile.cc): the median of those within kFloorBand of

@@ -70,6 +70,50 @@ TEST(Belt, ABodyCarriedByABeltIsTakenOffIt) {
   }
 }
 
+TEST(Belt, ARaisedBeltIsASupportUnderTheFeetsContacts) {
+  // Hopping in place on a belt 0.2 m above the floor that runs at 1.2 m/s, after 1 s on the
+  // floor: 0.12 s stances, 0.38 s flights. Off the belt the stances are too short to be still for
+  // +-0.1 s, so only the belt's contacts make the deck a support; its top is where they stand.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  auto height = [](double t) {
+    if (t < 1.0) return 0.0;
+    const double u = std::fmod(t - 1.0, 0.5);
+    return u < 0.12 ? 0.2 : 0.2 + 0.5 * 9.81 * (u - 0.12) * (0.5 - u);
+  };
+  const model::Clip on_belt = MovedStand(c, 6.0, [&](double t) { return Eigen::Vector3d(-1.2 * std::max(0.0, t - 1.0), 0, height(t)); });
+  const Belt belt = InferBelt(c, on_belt.motion);
+  ASSERT_TRUE(belt.found());
+  EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
+  ASSERT_EQ(belt.moving.size(), on_belt.motion.frames.size());
+  EXPECT_EQ(belt.moving[30], 0);   // 0.5 s: on the floor
+  EXPECT_EQ(belt.moving[210], 1);  // 3.5 s
+  model::Clip off = on_belt;
+  ShiftRoots(c, belt, +1, &off.motion);
+  const CompiledModel without = Compile(off.skeleton, off.units, Character(), Physics(), &off.motion);
+  EXPECT_EQ(without.num_support_cells(), 0);
+  const CompiledModel with = Compile(off.skeleton, off.units, Character(), Physics(), &off.motion, &belt.moving);
+  ASSERT_GT(with.num_support_cells(), 10);
+  // Under the feet at a stance in the middle of the belt's run, the deck's top is the feet's
+  // lowest point, 0.2 m up; off the belt's path there is none.
+  const mjModel* m = with.model();
+  MjDataPtr d(mj_makeData(m));
+  with.PostureToQpos(off.motion.frames[180], nullptr, d->qpos);  // 3.0 s: a stance
+  mj_kinematics(m, d.get());
+  int feet = 0;
+  for (int g = 0; g < m->ngeom; ++g) {
+    bool foot = false;
+    for (const SegmentInfo& seg : with.segments()) foot = foot || (seg.body == m->geom_bodyid[g] && seg.body > 0 && seg.role == Role::kFoot);
+    if (!foot) continue;
+    ++feet;
+    const double x = d->geom_xpos[3 * g], y = d->geom_xpos[3 * g + 1];
+    EXPECT_NEAR(with.SupportHeight(x, y), GeomLowestPoint(m, d.get(), g), 0.01);
+    EXPECT_NEAR(GeomLowestPoint(m, d.get(), g), 0.2, 0.02);
+    EXPECT_EQ(with.SupportHeight(x, y + 1.0), 0.0);
+  }
+  EXPECT_EQ(feet, 2);
+}
+
 TEST(Belt, NoBeltUnderSlidesThatAreShortOrChangeDirection) {
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
