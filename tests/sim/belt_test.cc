@@ -141,8 +141,8 @@ TEST(Belt, NoBeltUnderTheShippedStandingMotions) {
   }
 }
 
-TEST(Belt, OnlyTheTreadmillCaptureOfTheTrainClipsHasABelt) {
-  // arena_louise runs on a treadmill from about 9 s to its end (30 s) at about 1.5 m/s; every
+TEST(Belt, OnlyTheTreadmillCaptureAmongTheSharedClipsHasABelt) {
+  // arena_louise runs on a treadmill from about 9 s to its end (30 s) at about 1.35 m/s; every
   // other clip (walks, runs, jumps, dances, a cartwheel) moves over still ground.
   CHARSIM_REQUIRE_SHARED();
   int treadmills = 0;
@@ -161,6 +161,21 @@ TEST(Belt, OnlyTheTreadmillCaptureOfTheTrainClipsHasABelt) {
     EXPECT_LT(belt.speed_m_s, 2.0);
   }
   EXPECT_EQ(treadmills, 1);
+  // Nor do the edge files that have frames (a 30 s boxing capture, walks, Mixamo, MakeHuman).
+  int edge = 0;
+  for (const std::string& path : charsim::testing::EdgeClips()) {
+    model::Clip clip;
+    try {
+      clip = model::ReadMotionFile(path);
+    } catch (const std::exception&) {
+      continue;  // the malformed ones (tests/model)
+    }
+    if (clip.motion.num_frames() < 3) continue;
+    const CompiledModel c = Compile(clip.skeleton, clip.units, Character(), Physics(), &clip.motion);
+    EXPECT_FALSE(InferBelt(c, clip.motion).found()) << path;
+    ++edge;
+  }
+  EXPECT_GE(edge, 5);
 }
 
 }  // namespace
