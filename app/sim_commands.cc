@@ -42,12 +42,20 @@ int RunCompile(const CompileOptions& o) {
   control::TrackConfig tc = control::ReadTrackConfig(config);
   tc.character.source = CharacterSource(o.config);
   const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
-  const sim::CompiledModel compiled = sim::Compile(clip.skeleton, clip.units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion);
+  // The model track simulates (for a clip on a treadmill: in the belt's frame, see sim/belt.h).
+  const control::TrackModel prepared = control::PrepareTrack(clip, tc);
+  const sim::CompiledModel& compiled = prepared.compiled;
   if (!o.output.empty()) {
     if (SameFile(o.input, o.output)) throw InputError(o.output, 0, "refusing to overwrite the input file");
     WriteFileAtomically(o.output, [&](std::ostream& out) { out << compiled.mjcf(); });
   }
-  if (o.summary || o.output.empty()) std::cout << sim::Summary(compiled);
+  if (o.summary || o.output.empty()) {
+    std::cout << sim::Summary(compiled);
+    if (prepared.belt.found()) {
+      std::cout << fmt::format("treadmill: the belt moves for {:.2f} s at {:.2f} m/s on average; the model is compiled for the clip in the belt's frame\n",
+                               prepared.belt.moving_s, prepared.belt.speed_m_s);
+    }
+  }
   return 0;
 }
 

@@ -253,6 +253,20 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
   return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion, belt_frames);
 }
 
+TrackModel PrepareTrack(const model::Clip& clip, const TrackConfig& tc) {
+  TrackModel out{CompileForTrack(clip, tc), {}, std::nullopt};
+  // A clip captured on a treadmill is tracked in the belt's frame (see sim/belt.h), compiled
+  // again there (its floor and supports are where the feet now stand; on the belt, a raised deck
+  // is a support under the feet's contacts).
+  if (tc.physics.treadmill && !clip.keyframes) out.belt = sim::InferBelt(out.compiled, clip.motion);
+  if (out.belt.found()) {
+    out.off_belt = clip;
+    sim::ShiftRoots(out.compiled, out.belt, +1, &out.off_belt->motion);
+    out.compiled = CompileForTrack(*out.off_belt, tc, &out.belt.moving);
+  }
+  return out;
+}
+
 TrackResult Track(const model::Clip& input, const YAML::Node& config, const TrackHooks& hooks) {
   const Progress& progress = hooks.progress;
   TrackLog* const log = hooks.log;
@@ -263,19 +277,10 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   tc.character.source = character_source;
   if (input.motion.frames.empty()) throw InputError(input.source, 0, "expected a motion with frames, got none");
 
-  sim::CompiledModel compiled = CompileForTrack(input, tc);
-  // A clip captured on a treadmill is tracked in the belt's frame (see sim/belt.h), compiled
-  // again there (its floor and supports are where the feet now stand; on the belt, a raised deck
-  // is a support under the feet's contacts).
-  sim::Belt belt;
-  std::optional<model::Clip> off_belt;
-  if (tc.physics.treadmill && !input.keyframes) belt = sim::InferBelt(compiled, input.motion);
-  if (belt.found()) {
-    off_belt = input;
-    sim::ShiftRoots(compiled, belt, +1, &off_belt->motion);
-    compiled = CompileForTrack(*off_belt, tc, &belt.moving);
-  }
-  const model::Clip& clip = off_belt ? *off_belt : input;
+  const TrackModel prepared = PrepareTrack(input, tc);
+  const sim::CompiledModel& compiled = prepared.compiled;
+  const sim::Belt& belt = prepared.belt;
+  const model::Clip& clip = prepared.reference(input);
   const mjModel* m = compiled.model();
   sim::MjDataPtr data(mj_makeData(m));
   // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.

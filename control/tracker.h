@@ -6,10 +6,12 @@
 
 #include <array>
 #include <functional>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "model/clip.h"
+#include "sim/belt.h"
 #include "sim/character.h"
 #include "sim/compile.h"
 
@@ -155,6 +157,17 @@ int LeadingJumpFrames(const model::Clip& clip);
 // Compiles the clip's skeleton with the config's character, units and up axis as Track does.
 // `belt_frames`: see sim::Compile.
 sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const std::vector<char>* belt_frames = nullptr);
+
+// What Track simulates: the compiled model and, for a frame clip on a treadmill (sim.treadmill,
+// see sim/belt.h), the belt and the clip taken off it, which the model was compiled for.
+struct TrackModel {
+  sim::CompiledModel compiled;
+  sim::Belt belt;
+  std::optional<model::Clip> off_belt;
+  // The clip the simulation follows: off the belt when there is one, else `input`.
+  const model::Clip& reference(const model::Clip& input) const { return off_belt ? *off_belt : input; }
+};
+TrackModel PrepareTrack(const model::Clip& clip, const TrackConfig& tc);
 
 // Called at every recorded frame (output rate) with the simulated state, e.g. to show a run live.
 // On a treadmill clip (sim.treadmill, see sim/belt.h) the state is in the belt's frame. It may throw to stop the run; Track lets the exception through after freeing what it holds.

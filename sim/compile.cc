@@ -532,10 +532,12 @@ double FloorFromStances(std::vector<double> heights, int frames) {
 
 namespace {
 
-// Per sampled frame where a foot stands (StandsAt), the lowest standing foot's lowest point.
-std::vector<double> StandingHeights(const MotionSamples& ms) {
+// Per sampled frame where a foot stands (StandsAt), the lowest standing foot's lowest point;
+// frames on a moving belt (`belt_frames`, may be null) are left out: the belt may be raised.
+std::vector<double> StandingHeights(const MotionSamples& ms, const std::vector<char>* belt_frames) {
   std::vector<double> out;
   for (int i = 0; i < static_cast<int>(ms.frames.size()); ++i) {
+    if (belt_frames && (*belt_frames)[static_cast<size_t>(i) * ms.stride]) continue;
     double h = INFINITY;
     for (size_t k = 0; k < ms.colliding.size(); ++k) {
       if (StandsAt(ms, i, k)) h = std::min(h, ms.frames[i][k].low);
@@ -1342,7 +1344,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     MotionSamples ms = SampleMotion(c, *motion);
     for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
       ms.still_window = StillWindow(ms, window);
-      const double floor = FloorFromStances(StandingHeights(ms), static_cast<int>(ms.frames.size()));
+      const std::vector<char>* belt = belt_frames && belt_frames->size() == motion->frames.size() ? belt_frames : nullptr;
+      const double floor = FloorFromStances(StandingHeights(ms, belt), static_cast<int>(ms.frames.size()));
       if (!std::isfinite(floor)) continue;
       c.ground_shift_ -= floor;
       break;

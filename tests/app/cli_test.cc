@@ -92,6 +92,25 @@ namespace {
 
 // The MJCF that `charsim compile` writes loads in MuJoCo's own tools (mujoco-testxml, from
 // Debian's libmujoco-samples, which install-deps installs): load, save, reload, compare.
+TEST(Cli, CompileShowsTheModelTrackSimulatesForATreadmillClip) {
+  // arena_louise runs on a treadmill: compile writes the model of the clip in the belt's frame (its
+  // deck a support along the run) and says so; with sim.treadmill off, the clip as it is.
+  CHARSIM_REQUIRE_SHARED();
+  const std::string louise = charsim::testing::SharedDir() + "/mocap/train/arena_louise.bvh";
+  charsim::testing::TempDir dir;
+  std::string on, off;
+  ASSERT_EQ(charsim::testing::RunCommand(Cli() + " compile " + louise + " -o " + dir.file("on.xml") + " --summary", &on), 0) << on;
+  ASSERT_EQ(charsim::testing::RunCommand(Cli() + " compile " + louise + " -o " + dir.file("off.xml") + " --summary --set sim.treadmill=off", &off), 0) << off;
+  EXPECT_NE(on.find("treadmill: the belt moves for"), std::string::npos) << on;
+  EXPECT_EQ(off.find("treadmill"), std::string::npos) << off;
+  auto boxes = [](const std::string& mjcf) {
+    size_t n = 0;
+    for (size_t at = mjcf.find("name=\"support_"); at != std::string::npos; at = mjcf.find("name=\"support_", at + 1)) ++n;
+    return n;
+  };
+  EXPECT_GT(boxes(charsim::testing::ReadText(dir.file("on.xml"))), 5 * boxes(charsim::testing::ReadText(dir.file("off.xml"))));
+}
+
 TEST(Cli, CompiledMjcfLoadsInMujocoTestxml) {
   if (charsim::testing::RunCommand("command -v mujoco-testxml") != 0) GTEST_SKIP() << "mujoco-testxml is not installed";
   charsim::testing::TempDir dir;
