@@ -100,7 +100,8 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     if (!runs.empty() && (i - runs.back().second) * dt <= kBeltMaxGap) {
       const Velocity& e = v[runs.back().second];
       const double speed = std::max(std::hypot(e.x, e.y), std::hypot(v[i].x, v[i].y));
-      if (std::hypot(e.x - v[i].x, e.y - v[i].y) <= kBeltBridgeTolerance * speed) {
+      const bool same_way = e.x * v[i].x + e.y * v[i].y >= kBeltSameWay * std::hypot(e.x, e.y) * std::hypot(v[i].x, v[i].y);
+      if (std::hypot(e.x - v[i].x, e.y - v[i].y) <= kBeltBridgeTolerance * speed || ((i - runs.back().second) * dt <= kBeltWindow && same_way)) {
         const int g0 = runs.back().second;
         for (int j = g0 + 1; j < i; ++j) {
           const double a = static_cast<double>(j - g0) / (i - g0);
@@ -112,11 +113,21 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     }
     runs.emplace_back(i, i);
   }
+  // Runs shorter than kBeltMinRun are no belt. One that starts (ends) within kBeltWindow of the
+  // clip's start (end) was moving there already: the estimate needs contacts on both sides.
+  runs.erase(std::remove_if(runs.begin(), runs.end(), [&](const std::pair<int, int>& r) { return (r.second - r.first + 1) * dt < kBeltMinRun; }), runs.end());
+  if (!runs.empty() && runs.front().first <= w) {
+    for (int j = 0; j < runs.front().first; ++j) v[j] = v[runs.front().first];
+    runs.front().first = 0;
+  }
+  if (!runs.empty() && runs.back().second >= n - 1 - w) {
+    for (int j = runs.back().second + 1; j < n; ++j) v[j] = v[runs.back().second];
+    runs.back().second = n - 1;
+  }
   std::vector<Eigen::Vector2d> belt(n, Eigen::Vector2d::Zero());
   std::vector<char> moving(n, 0);
   double moving_s = 0, speed_sum = 0;
   for (const auto& [first, last] : runs) {
-    if ((last - first + 1) * dt < kBeltMinRun) continue;
     for (int i = first; i <= last; ++i) {
       belt[i] = {v[i].x, v[i].y};
       moving[i] = 1;

@@ -18,11 +18,14 @@ namespace charsim::sim {
 // kBeltMinSpeed (m/s), the median of the contact samples within +-kBeltWindow s, agreed on by
 // kBeltAgreement of them (each moving at least half that speed along it), for at least kBeltMinRun
 // s in a row. Stretches of a run where too few feet touch (flight, a change of step) are bridged
-// when the belt's velocity on both sides differs by less than kBeltBridgeTolerance of its speed
-// and they are at most kBeltMaxGap s apart. Deliberate slides (a dance's glide) last less than
+// by a linear change of velocity when they last at most kBeltWindow s and the velocities on both
+// sides are within 25 degrees of each other (kBeltSameWay: the cosine), or when the belt's
+// velocity on both sides differs by less than kBeltBridgeTolerance of its speed and they last at
+// most kBeltMaxGap s. A run that starts (ends) within kBeltWindow of the clip's start (end) is
+// taken to move from the start (to the end). Deliberate slides (a dance's glide) last less than
 // kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most.
-inline constexpr double kBeltMinSpeed = 0.3, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
-inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0;
+inline constexpr double kBeltMinSpeed = 0.5, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
+inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0, kBeltSameWay = 0.9;
 
 struct Belt {
   // Per frame of the motion it was inferred from: the world horizontal shift (m) that holds the
