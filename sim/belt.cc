@@ -61,13 +61,13 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
   const double dt = ms.frame_dt;
   if (n < 3) return {};
   const int w = std::max(1, static_cast<int>(std::lround(kBeltWindow / dt)));
-  // The contact's horizontal velocity, per sampled frame (at most one).
+  // The contact's horizontal velocity at each sampled frame that has one.
   const std::vector<int> contact = GroundContacts(ms, kBeltWindow);
-  std::vector<std::vector<Eigen::Vector2d>> contacts(n);
+  std::vector<Eigen::Vector2d> slide(n, Eigen::Vector2d::Zero());
   for (int i = 1; i + 1 < n; ++i) {
     if (contact[i] < 0) continue;
     const GeomSample &a = ms.frames[i - 1][contact[i]], &b = ms.frames[i + 1][contact[i]];
-    contacts[i].emplace_back((b.x - a.x) / (2 * dt), (b.y - a.y) / (2 * dt));
+    slide[i] = {(b.x - a.x) / (2 * dt), (b.y - a.y) / (2 * dt)};
   }
   // The median contact velocity around each frame, where enough contacts agree on it.
   std::vector<Velocity> v(n);
@@ -76,10 +76,9 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     xs.clear();
     ys.clear();
     for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) {
-      for (const Eigen::Vector2d& q : contacts[j]) {
-        xs.push_back(q.x());
-        ys.push_back(q.y());
-      }
+      if (contact[j] < 0) continue;
+      xs.push_back(slide[j].x());
+      ys.push_back(slide[j].y());
     }
     if (xs.size() < 3) continue;
     const std::vector<double> all_x = xs, all_y = ys;
