@@ -69,8 +69,9 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     const GeomSample &a = ms.frames[i - 1][contact[i]], &b = ms.frames[i + 1][contact[i]];
     slide[i] = {(b.x - a.x) / (2 * dt), (b.y - a.y) / (2 * dt)};
   }
-  // The median contact velocity around each frame, where enough contacts agree on it.
-  std::vector<Velocity> v(n);
+  // The median contact velocity around each frame, where enough contacts agree on it (`slow`:
+  // any speed down to kBeltHoldSpeed; `v`: from kBeltMinSpeed).
+  std::vector<Velocity> v(n), slow(n);
   std::vector<double> xs, ys;
   for (int i = 0; i < n; ++i) {
     xs.clear();
@@ -83,12 +84,17 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     if (xs.size() < 3) continue;
     const std::vector<double> all_x = xs, all_y = ys;
     const double mx = Median(&xs), my = Median(&ys), speed = std::hypot(mx, my);
-    if (speed < kBeltMinSpeed) continue;
+    if (speed < kBeltHoldSpeed) continue;
     size_t agree = 0;
     for (size_t q = 0; q < all_x.size(); ++q) agree += (all_x[q] * mx + all_y[q] * my) / speed >= 0.5 * speed;
-    if (agree >= kBeltAgreement * all_x.size()) v[i] = {mx, my, true};
+    if (agree < kBeltAgreement * all_x.size()) continue;
+    slow[i] = {mx, my, true};
+    if (speed >= kBeltMinSpeed) v[i] = slow[i];
   }
   // Runs of a moving belt; a gap between two runs of about the same velocity is bridged.
+  auto same_way = [](const Velocity& a, const Velocity& b) {
+    return a.x * b.x + a.y * b.y >= kBeltSameWay * std::hypot(a.x, a.y) * std::hypot(b.x, b.y);
+  };
   std::vector<std::pair<int, int>> runs;  // [first, last]
   for (int i = 0; i < n; ++i) {
     if (!v[i].moving) continue;
@@ -99,8 +105,7 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     if (!runs.empty() && (i - runs.back().second) * dt <= kBeltMaxGap) {
       const Velocity& e = v[runs.back().second];
       const double speed = std::max(std::hypot(e.x, e.y), std::hypot(v[i].x, v[i].y));
-      const bool same_way = e.x * v[i].x + e.y * v[i].y >= kBeltSameWay * std::hypot(e.x, e.y) * std::hypot(v[i].x, v[i].y);
-      if (std::hypot(e.x - v[i].x, e.y - v[i].y) <= kBeltBridgeTolerance * speed || ((i - runs.back().second) * dt <= kBeltWindow && same_way)) {
+      if (std::hypot(e.x - v[i].x, e.y - v[i].y) <= kBeltBridgeTolerance * speed || ((i - runs.back().second) * dt <= kBeltWindow && same_way(e, v[i]))) {
         const int g0 = runs.back().second;
         for (int j = g0 + 1; j < i; ++j) {
           const double a = static_cast<double>(j - g0) / (i - g0);
@@ -115,6 +120,32 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
   // Runs shorter than kBeltMinRun are no belt. One that starts (ends) within kBeltWindow of the
   // clip's start (end) was moving there already: the estimate needs contacts on both sides.
   runs.erase(std::remove_if(runs.begin(), runs.end(), [&](const std::pair<int, int>& r) { return (r.second - r.first + 1) * dt < kBeltMinRun; }), runs.end());
+  // A run reaches on, both ways, while the belt moves the same way at kBeltHoldSpeed or more (a
+  // treadmill speeding up or slowing down), across up to kBeltWindow where contacts of both
+  // speeds mix and do not agree.
+  // The next frame from `from` (exclusive) towards `limit` (inclusive), at most w frames on,
+  // where the slow median moves the same way as v[from]; -1 if none.
+  auto reach = [&](int from, int step, int limit) {
+    for (int j = from + step, k = 0; k < w && (step < 0 ? j >= limit : j <= limit); j += step, ++k) {
+      if (slow[j].moving) return same_way(slow[j], v[from]) ? j : -1;
+    }
+    return -1;
+  };
+  for (size_t r = 0; r < runs.size(); ++r) {
+    const int floor_i = r == 0 ? 0 : runs[r - 1].second + 1, ceil_i = r + 1 == runs.size() ? n - 1 : runs[r + 1].first - 1;
+    for (int step : {-1, +1}) {
+      int& end = step < 0 ? runs[r].first : runs[r].second;
+      for (int j; (j = reach(end, step, step < 0 ? floor_i : ceil_i)) >= 0;) {
+        const Velocity a = v[end], b = slow[j];
+        for (int k = end + step; k != j; k += step) {
+          const double u = static_cast<double>(k - end) / (j - end);
+          v[k] = {(1 - u) * a.x + u * b.x, (1 - u) * a.y + u * b.y, true};
+        }
+        v[j] = b;
+        end = j;
+      }
+    }
+  }
   if (!runs.empty() && runs.front().first <= w) {
     for (int j = 0; j < runs.front().first; ++j) v[j] = v[runs.front().first];
     runs.front().first = 0;

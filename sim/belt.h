@@ -22,10 +22,13 @@ namespace charsim::sim {
 // sides are within 25 degrees of each other (kBeltSameWay: the cosine), or when the belt's
 // velocity on both sides differs by less than kBeltBridgeTolerance of its speed and they last at
 // most kBeltMaxGap s. A run that starts (ends) within kBeltWindow of the clip's start (end) is
-// taken to move from the start (to the end). Deliberate slides (a dance's glide) last less than
+// taken to move from the start (to the end). A run found reaches on both ways while the median
+// moves the same way at kBeltHoldSpeed or more, agreed on as above, across up to kBeltWindow s
+// where it is not agreed on (a treadmill speeding up or slowing down: louise's belt creeps at
+// 0.2 m/s over 9-10 s, then speeds up to 1 m/s). Deliberate slides (a dance's glide) last less than
 // kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most.
 inline constexpr double kBeltMinSpeed = 0.5, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
-inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0, kBeltSameWay = 0.9;
+inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0, kBeltSameWay = 0.9, kBeltHoldSpeed = 0.15;
 
 struct Belt {
   // Per frame of the motion it was inferred from: the world horizontal shift (m) that holds the

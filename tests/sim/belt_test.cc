@@ -70,6 +70,27 @@ TEST(Belt, ABodyCarriedByABeltIsTakenOffIt) {
   }
 }
 
+TEST(Belt, ABeltSpeedingUpIsFollowedFromItsSlowStart) {
+  // 1.5 s still, 1.5 s creeping at 0.25 m/s (under kBeltMinSpeed), then 4 s at 1.2 m/s: the run
+  // found at speed reaches back over the creep, and off the belt the body stands still through it.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  auto travel = [](double t) {
+    const double creep = 0.25 * std::clamp(t - 1.5, 0.0, 1.5), fast = 1.2 * std::max(0.0, t - 3.0);
+    return Eigen::Vector3d(-(creep + fast), 0, 0);
+  };
+  const model::Clip on_belt = MovedStand(c, 7.0, travel);
+  const Belt belt = InferBelt(c, on_belt.motion);
+  ASSERT_TRUE(belt.found());
+  EXPECT_EQ(belt.moving[60], 0);   // 1.0 s: still
+  EXPECT_EQ(belt.moving[150], 1);  // 2.5 s: creeping
+  model::Motion off = on_belt.motion;
+  ShiftRoots(c, belt, +1, &off);
+  // Over the creep's middle second (1.75-2.75 s) the body moved 0.25 m on the belt; off it, under 3 cm.
+  EXPECT_LT((RootXY(c, off, 165) - RootXY(c, off, 105)).norm(), 0.03);
+  EXPECT_NEAR((RootXY(c, on_belt.motion, 165) - RootXY(c, on_belt.motion, 105)).norm(), 0.25, 1e-6);
+}
+
 TEST(Belt, ARaisedBeltIsASupportUnderTheFeetsContacts) {
   // Hopping in place on a belt 0.2 m above the floor that runs at 1.2 m/s, after 1 s on the
   // floor: 0.12 s stances, 0.38 s flights. Off the belt the stances are too short to be still for
