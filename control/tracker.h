@@ -170,7 +170,8 @@ struct TrackModel {
 TrackModel PrepareTrack(const model::Clip& clip, const TrackConfig& tc);
 
 // Called at every recorded frame (output rate) with the simulated state, e.g. to show a run live.
-// On a treadmill clip (sim.treadmill, see sim/belt.h) the state is in the belt's frame. It may throw to stop the run; Track lets the exception through after freeing what it holds.
+// On a treadmill clip (sim.treadmill, see sim/belt.h) the state is in the belt's frame. It may
+// throw to stop the run; Track lets the exception through after freeing what it holds.
 using FrameObserver = std::function<void(double t, const mjModel* m, const mjData* d)>;
 
 // Compiles the clip's skeleton with the config's character, then steps physics at

@@ -679,6 +679,7 @@ double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
 
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
                       const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames) {
+  if (belt_frames && (!motion || belt_frames->size() != motion->frames.size())) belt_frames = nullptr;  // not this motion's
   CompiledModel c;
   c.skeleton_ = skeleton;
   const int ns = skeleton.num_segments();
@@ -1344,8 +1345,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     MotionSamples ms = SampleMotion(c, *motion);
     for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
       ms.still_window = StillWindow(ms, window);
-      const std::vector<char>* belt = belt_frames && belt_frames->size() == motion->frames.size() ? belt_frames : nullptr;
-      const double floor = FloorFromStances(StandingHeights(ms, belt), static_cast<int>(ms.frames.size()));
+      const double floor = FloorFromStances(StandingHeights(ms, belt_frames), static_cast<int>(ms.frames.size()));
       if (!std::isfinite(floor)) continue;
       c.ground_shift_ -= floor;
       break;
