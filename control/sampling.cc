@@ -82,6 +82,10 @@ struct RolloutScoring {
   // exceeds this: it returns infinity and sets *pruned.
   double prune_above = std::numeric_limits<double>::infinity();
   bool* pruned = nullptr;
+  // The largest pose error (LocalError) over the scored steps before this control step, into
+  // *local_error (when set).
+  long local_end = 0;
+  double* local_error = nullptr;
 };
 
 struct Search {
@@ -134,6 +138,7 @@ struct Search {
             return cost;
           }
           if (k % kGeometryEvery == 0) {
+            if (scoring.local_error && k < scoring.local_end) *scoring.local_error = std::max(*scoring.local_error, LocalError(d, ref));
             cost += StepCost(w, ref, w.have_prev);
             w.have_prev = true;
             if (cost > prune_above) {
@@ -154,6 +159,21 @@ struct Search {
     }
     *steps += i_end - i_begin;
     return cost;
+  }
+
+  // The pose's error: the mean distance of the bodies from where the reference has them relative
+  // to the root (world axes: a turned root counts).
+  double LocalError(const mjData* d, const RefStep& ref) const {
+    const int root = m->jnt_bodyid[0];
+    const Vector3d p0(d->xpos + 3 * root), r0(ref.body_pos.data() + 3 * root);
+    double sum = 0;
+    int n = 0;
+    for (int b = 1; b < m->nbody; ++b) {
+      if (b == root) continue;
+      sum += ((Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0)).norm();
+      ++n;
+    }
+    return n > 0 ? sum / n : 0.0;
   }
 
   // The cost of the state in w.data (after mj_step1 and the controller) against `ref`.
@@ -304,7 +324,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
   // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
   out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
-  int backtracks_left = out.backtrack_budget;
+  int backtracks_left = out.backtrack_budget, lost_left = sc.max_backtracks;
   const int survivors = std::max(1, sc.survivors);
 
   struct Candidate {
@@ -313,6 +333,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     bool fell = false;
     bool id = false;  // mixed base: this sample runs the id law
     int node = 0;     // the survivor it starts from
+    double local = 0; // the largest pose error within the window
     // Screening: the state at the window's end and the scoring's memory, to continue from.
     SimState mid;
     Vector3d prev_com, prev_ref_com;
@@ -413,6 +434,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
               scoring.prune_above = prune_above[cand[j].node];
               scoring.pruned = &pruned;
             }
+            if (from_start) cand[j].local = 0;
+            scoring.local_end = k_commit;
+            scoring.local_error = &cand[j].local;
             if (from_start) {
               node.state->Load(m, wk.data.get());
               wk.have_prev = false;
@@ -491,6 +515,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
         p.fell = c.fell;
         p.id = c.id;
         p.node = c.node;
+        p.local = c.local;
       }
       // Per survivor, the elites' mean and spread seed the next iteration (fixed-order
       // reduction: by cost, ties by sample index).
@@ -519,8 +544,16 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     for (int a = 0; a < std::min(attempts[w], 2); ++a) back *= sc.backtrack_farther;
     back = std::min(back, w);
     while (back > 0 && !layers[w - back][0].state) --back;
-    if (all_fell && backtracks_left > 0 && back > 0 && attempts[w] < 3) {
-      --backtracks_left;
+    // Or the best sample lost the pose (a knee twisted, a foot turned over) without falling yet:
+    // a body that far off seldom finds its way back.
+    const bool lost = sc.lost_pose > 0 && !all_fell && pool[ranked[0]].local > sc.lost_pose;
+    // Falls and lost poses have a budget each: a clip that keeps losing its pose (a run the body
+    // cannot follow) must not spend the backtracks its falls need. The lost poses' is
+    // max_backtracks whatever the clip's length, which bounds what they cost a long clip.
+    int& left = lost ? lost_left : backtracks_left;
+    if ((all_fell || lost) && left > 0 && back > 0 && attempts[w] < 3) {
+      if (lost) ++out.lost_backtracks;
+      --left;
       ++out.backtracks;
       for (long b = w - back; b <= w; ++b) ++attempts[b];
       w -= back;

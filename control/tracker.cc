@@ -189,6 +189,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.backtrack_farther = whole("backtrack_farther", 1, 4);
   sc.survivors = whole("survivors", 1, 1000);
   sc.backtrack_samples = whole("backtrack_samples", 1, 4);
+  sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
+  if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());
@@ -515,6 +517,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["windows"] = sampling->windows;
     r["window_searches"] = sampling->window_searches;
     r["backtracks"] = sampling->backtracks;
+    r["lost_backtracks"] = sampling->lost_backtracks;
     r["backtrack_budget"] = sampling->backtrack_budget;
     r["failed_windows"] = sampling->failed_windows;
     r["rollout_steps"] = sampling->rollout_steps;

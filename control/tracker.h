@@ -88,6 +88,9 @@ struct SamplingConfig {
   int backtrack_farther = 2;  // each further backtrack from the same window backs up this many times as far
   int backtrack_samples = 2;  // a backed-up window's samples multiply by this per attempt
   int survivors = 3;  // states kept per window boundary (SAMCON's saved samples), each searched on
+  // A window whose best sample's pose error (the bodies' mean distance from the reference's,
+  // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).
+  double lost_pose = 0.07;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
   bool base_mixed = false;  // mixed: half the samples of each window with each base; the best wins
   double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)

@@ -252,6 +252,51 @@ TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }
 
+TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
+  // The walk's pose error (the bodies' mean distance from the reference's, relative to the root)
+  // passes 2 cm in its windows: each window where it does is backed up, up to 3 times, while the
+  // lost poses' budget (max_backtracks 3) lasts; nothing falls, so the falls' budget is untouched.
+  // Deterministic across threads, an exact replay; a threshold no pose reaches changes nothing.
+  const model::Clip clip = ShortWalk(0.6);
+  YAML::Node config = SmallSearch();
+  for (const char* s : {"control.sampling.max_backtracks=3", "control.sampling.backtracks_per_second=0", "control.sampling.lost_pose=0"}) {
+    SetConfigValue(config, s);
+  }
+  YAML::Node lost = YAML::Clone(config), far = YAML::Clone(config);
+  SetConfigValue(lost, "control.sampling.lost_pose=0.02");
+  SetConfigValue(far, "control.sampling.lost_pose=10");
+  const TrackResult off = Track(clip, config, Threads(1));
+  const TrackResult a = Track(clip, lost, Threads(1));
+  const TrackResult b = Track(clip, lost, Threads(2));
+  const TrackResult never = Track(clip, far, Threads(1));
+  ASSERT_EQ(off.report["backtracks"].get<int>(), 0) << off.report.dump(2);
+  EXPECT_EQ(off.report["lost_backtracks"].get<int>(), 0);
+  EXPECT_EQ(a.report["lost_backtracks"].get<int>(), 3) << a.report.dump(2);
+  EXPECT_EQ(a.report["backtracks"].get<int>(), 3);
+  EXPECT_GT(a.report["window_searches"].get<int>(), off.report["window_searches"].get<int>());
+  EXPECT_TRUE(a.report["replay_exact"].get<bool>());
+  EXPECT_TRUE(Bvh(clip, a) == Bvh(clip, b));
+  EXPECT_FALSE(Bvh(clip, a) == Bvh(clip, off));
+  EXPECT_TRUE(Bvh(clip, never) == Bvh(clip, off));
+  EXPECT_EQ(never.report["lost_backtracks"].get<int>(), 0);
+}
+
+TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
+  // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
+  // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
+  // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
+  CHARSIM_REQUIRE_SHARED();
+  const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  SetConfigValue(config, "seed=3");
+  const TrackResult r = Track(clip, config, Threads(2));
+  EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
+  EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
+  EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.05);
+  EXPECT_TRUE(r.report["replay_exact"].get<bool>());
+}
+
 TEST(Sampling, TheBacktrackBudgetGrowsWithTheClipsLength) {
   // Every sample falls (a root drift limit of 1 mm), so the search spends its whole budget:
   // max_backtracks on a short clip, backtracks_per_second x the clip's length where that is more.
@@ -349,6 +394,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
                                 "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtracks_per_second=-1",
+                                "control.sampling.lost_pose=-0.1",
                                 "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
