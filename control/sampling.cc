@@ -333,7 +333,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     bool fell = false;
     bool id = false;  // mixed base: this sample runs the id law
     int node = 0;     // the survivor it starts from
-    double local = 0; // the largest pose error within the window
+    double local = 0;  // the largest pose error (LocalError) within the window
     // Screening: the state at the window's end and the scoring's memory, to continue from.
     SimState mid;
     Vector3d prev_com, prev_ref_com;
