@@ -434,10 +434,12 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
               scoring.prune_above = prune_above[cand[j].node];
               scoring.pruned = &pruned;
             }
-            if (from_start) cand[j].local = 0;
-            scoring.local_end = k_commit;
-            scoring.local_error = &cand[j].local;
+            if (sc.lost_pose > 0) {  // measured only where it is used
+              scoring.local_end = k_commit;
+              scoring.local_error = &cand[j].local;
+            }
             if (from_start) {
+              cand[j].local = 0;
               node.state->Load(m, wk.data.get());
               wk.have_prev = false;
             } else {
