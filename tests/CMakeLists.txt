@@ -8,6 +8,9 @@ target_compile_definitions(charsim_test_support PUBLIC
   CHARSIM_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
   CHARSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CHARSIM_BINARY="$<TARGET_FILE:charsim>")
+if(CHARSIM_SANITIZE)
+  target_compile_definitions(charsim_test_support PUBLIC CHARSIM_TEST_SANITIZED=1)
+endif()
 
 function(charsim_test name label)
   add_executable(${name} ${ARGN})

@@ -31,6 +31,17 @@ std::string CharsimBinary();
       GTEST_SKIP() << "../shared/mocap/train is absent: skipping the tests on real mocap clips"; \
   } while (0)
 
+// Skips a long quality test (minutes under ASan) in the sanitized build, where it would only
+// repeat, far slower, the code paths that the shorter tests already run; `make test` runs it.
+#ifdef CHARSIM_TEST_SANITIZED
+#define CHARSIM_SKIP_WHEN_SANITIZED() \
+  GTEST_SKIP() << "a long quality test: run by `make test` (Release), skipped in the sanitized build"
+#else
+#define CHARSIM_SKIP_WHEN_SANITIZED() \
+  do {                                \
+  } while (0)
+#endif
+
 // A random unit quaternion from `rng` (uniform over rotations).
 Eigen::Quaterniond RandomRotation(std::mt19937_64& rng);
 // A posture with random joint rotations of up to `max_angle` radians and a random root.

@@ -145,6 +145,10 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "control.sampling.base=id");
   SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
+  // Lost poses are not what this test is about: on the skating keyframed walk they back up to
+  // their whole budget, with bits (and so the search) that differ between compilers: 4 s with
+  // gcc -O2, 165 s with clang's sanitized build.
+  SetConfigValue(config, "control.sampling.lost_pose=0");
   const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult a = Track(clip, config, one);
   const TrackResult b = Track(clip, config, two);
@@ -152,11 +156,14 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   EXPECT_EQ(a.report["assist_impulse_Ns"].get<double>(), 0.0);
   EXPECT_TRUE(a.report["replay_exact"].get<bool>()) << a.report.dump(2);
   // Root position corrections (3) join the joint ones.
-  const TrackResult spd = Track(clip, SmallSearch(), one);
+  YAML::Node spd_config = SmallSearch();
+  SetConfigValue(spd_config, "control.sampling.lost_pose=0");
+  const TrackResult spd = Track(clip, spd_config, one);
   EXPECT_EQ(a.report["corrected_dofs"].get<int>(), spd.report["corrected_dofs"].get<int>() + 3);
   // The mixed base: each window's best sample picks its law; the replay runs the same laws.
   YAML::Node mixed = SmallSearch();
   SetConfigValue(mixed, "control.sampling.base=mixed");
+  SetConfigValue(mixed, "control.sampling.lost_pose=0");
   const TrackResult c = Track(clip, mixed, one);
   const TrackResult d = Track(clip, mixed, two);
   EXPECT_EQ(Bvh(clip, c), Bvh(clip, d));
@@ -171,13 +178,15 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
 
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
   // Stable PD alone falls at 0.76 s; the search, with the same strength and no external force,
-  // must get past it.
+  // must get past it. The shipped walk skates, so with the lost-pose rule its windows back up to
+  // the whole lost budget (40 s here, 260 s in the sanitized build); falls alone are the point.
   const model::Clip clip = ShortWalk(1.2);
   YAML::Node spd = DefaultConfig();
   const TrackResult plain = Track(clip, spd);
   ASSERT_TRUE(plain.report["fell"].get<bool>());
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.tracker=sampling");
+  SetConfigValue(config, "control.sampling.lost_pose=0");
   const TrackResult searched = Track(clip, config);
   EXPECT_EQ(searched.report["assist_impulse_Ns"].get<double>(), 0.0);
   const double plain_fall = plain.report["fall_time_s"].get<double>();
@@ -286,6 +295,7 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
   // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
   CHARSIM_REQUIRE_SHARED();
+  CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.tracker=sampling");
