@@ -133,8 +133,8 @@ control:
                              #   samples); the samples are shared among them, each searched on its own
     lost_pose: 0.07          # m: a window whose best sample's pose error (the bodies' mean distance from
                              #   the reference's, relative to the root) passes this is backed up as if
-                             #   every sample fell, from a budget of its own (max_backtracks per clip,
-                             #   whatever its length); 0: only falls back up
+                             #   every sample fell, from a budget of its own; 0: only falls back up
+    max_lost_backtracks: 40  # per clip, whatever its length: the lost poses' budget
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,
        finger: 0, thigh: 0.15, shin: 0.15, foot: 0.15, toe: 0, other: 0}

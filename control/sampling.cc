@@ -324,7 +324,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
   // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
   out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
-  int backtracks_left = out.backtrack_budget, lost_left = sc.max_backtracks;
+  int backtracks_left = out.backtrack_budget, lost_left = sc.max_lost_backtracks;
   const int survivors = std::max(1, sc.survivors);
 
   struct Candidate {
@@ -551,7 +551,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const bool lost = sc.lost_pose > 0 && !all_fell && pool[ranked[0]].local > sc.lost_pose;
     // Falls and lost poses have a budget each: a clip that keeps losing its pose (a run the body
     // cannot follow) must not spend the backtracks its falls need. The lost poses' is
-    // max_backtracks whatever the clip's length, which bounds what they cost a long clip.
+    // max_lost_backtracks whatever the clip's length, which bounds what they cost a long clip.
     int& left = lost ? lost_left : backtracks_left;
     if ((all_fell || lost) && left > 0 && back > 0 && attempts[w] < 3) {
       if (lost) ++out.lost_backtracks;

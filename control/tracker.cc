@@ -191,6 +191,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.backtrack_samples = whole("backtrack_samples", 1, 4);
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
+  sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());

@@ -91,6 +91,7 @@ struct SamplingConfig {
   // A window whose best sample's pose error (the bodies' mean distance from the reference's,
   // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).
   double lost_pose = 0.07;
+  int max_lost_backtracks = 40;  // per clip, the lost poses' own budget (whatever the clip's length)
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
   bool base_mixed = false;  // mixed: half the samples of each window with each base; the best wins
   double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)

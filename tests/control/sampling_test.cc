@@ -264,11 +264,12 @@ TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
 TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
   // The walk's pose error (the bodies' mean distance from the reference's, relative to the root)
   // passes 2 cm in its windows: each window where it does is backed up, up to 3 times, while the
-  // lost poses' budget (max_backtracks 3) lasts; nothing falls, so the falls' budget is untouched.
+  // lost poses' budget (max_lost_backtracks 3) lasts; nothing falls, so the falls' budget (max_backtracks 2) is untouched.
   // Deterministic across threads, an exact replay; a threshold no pose reaches changes nothing.
   const model::Clip clip = ShortWalk(0.6);
   YAML::Node config = SmallSearch();
-  for (const char* s : {"control.sampling.max_backtracks=3", "control.sampling.backtracks_per_second=0", "control.sampling.lost_pose=0"}) {
+  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
+                        "control.sampling.lost_pose=0"}) {
     SetConfigValue(config, s);
   }
   YAML::Node lost = YAML::Clone(config), far = YAML::Clone(config);
@@ -405,6 +406,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
                                 "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtracks_per_second=-1",
                                 "control.sampling.lost_pose=-0.1",
+                                "control.sampling.max_lost_backtracks=-1",
                                 "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
