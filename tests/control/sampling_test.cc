@@ -145,9 +145,9 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "control.sampling.base=id");
   SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
-  // Lost poses are not what this test is about: on the skating keyframed walk they back up to
-  // their whole budget, with bits (and so the search) that differ between compilers: 4 s with
-  // gcc -O2, 165 s with clang's sanitized build.
+  // Lost poses are not what this test is about. On the skating keyframed walk they back up many
+  // windows, how many depending on bits that differ between compilers: the test took 4 s with
+  // gcc -O2 and 165 s in clang's sanitized build.
   SetConfigValue(config, "control.sampling.lost_pose=0");
   const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult a = Track(clip, config, one);
