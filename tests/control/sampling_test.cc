@@ -178,8 +178,8 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
 
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
   // Stable PD alone falls at 0.76 s; the search, with the same strength and no external force,
-  // must get past it. The shipped walk skates, so with the lost-pose rule its windows back up to
-  // the whole lost budget (40 s here, 260 s in the sanitized build); falls alone are the point.
+  // must get past it. The shipped walk skates, so with the lost-pose rule its windows keep losing
+  // the pose and back up (40 s here, 260 s in the sanitized build); falls alone are the point.
   const model::Clip clip = ShortWalk(1.2);
   YAML::Node spd = DefaultConfig();
   const TrackResult plain = Track(clip, spd);
