@@ -142,13 +142,17 @@ TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
 TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   // The inverse-dynamics base (with root-target corrections): the same guarantees.
   const model::Clip clip = ShortWalk(0.4);
-  YAML::Node config = SmallSearch();
-  SetConfigValue(config, "control.sampling.base=id");
-  SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
   // Lost poses are not what this test is about. On the skating keyframed walk they back up many
   // windows, how many depending on bits that differ between compilers: the test took 4 s with
   // gcc -O2 and 165 s in clang's sanitized build.
-  SetConfigValue(config, "control.sampling.lost_pose=0");
+  const auto search = [] {
+    YAML::Node c = SmallSearch();
+    SetConfigValue(c, "control.sampling.lost_pose=0");
+    return c;
+  };
+  YAML::Node config = search();
+  SetConfigValue(config, "control.sampling.base=id");
+  SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
   const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult a = Track(clip, config, one);
   const TrackResult b = Track(clip, config, two);
@@ -156,14 +160,11 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   EXPECT_EQ(a.report["assist_impulse_Ns"].get<double>(), 0.0);
   EXPECT_TRUE(a.report["replay_exact"].get<bool>()) << a.report.dump(2);
   // Root position corrections (3) join the joint ones.
-  YAML::Node spd_config = SmallSearch();
-  SetConfigValue(spd_config, "control.sampling.lost_pose=0");
-  const TrackResult spd = Track(clip, spd_config, one);
+  const TrackResult spd = Track(clip, search(), one);
   EXPECT_EQ(a.report["corrected_dofs"].get<int>(), spd.report["corrected_dofs"].get<int>() + 3);
   // The mixed base: each window's best sample picks its law; the replay runs the same laws.
-  YAML::Node mixed = SmallSearch();
+  YAML::Node mixed = search();
   SetConfigValue(mixed, "control.sampling.base=mixed");
-  SetConfigValue(mixed, "control.sampling.lost_pose=0");
   const TrackResult c = Track(clip, mixed, one);
   const TrackResult d = Track(clip, mixed, two);
   EXPECT_EQ(Bvh(clip, c), Bvh(clip, d));
@@ -264,7 +265,8 @@ TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
 TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
   // The walk's pose error (the bodies' mean distance from the reference's, relative to the root)
   // passes 2 cm in its windows: each window where it does is backed up, up to 3 times, while the
-  // lost poses' budget (max_lost_backtracks 3) lasts; nothing falls, so the falls' budget (max_backtracks 2) is untouched.
+  // lost poses' budget (max_lost_backtracks 3) lasts; nothing falls, so the falls' budget
+  // (max_backtracks 2) is untouched.
   // Deterministic across threads, an exact replay; a threshold no pose reaches changes nothing.
   const model::Clip clip = ShortWalk(0.6);
   YAML::Node config = SmallSearch();
