@@ -135,6 +135,7 @@ control:
                              #   the reference's, relative to the root) passes this is backed up as if
                              #   every sample fell, from a budget of its own; 0: only falls back up
     max_lost_backtracks: 40  # per clip, whatever its length: the lost poses' budget
+    contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,
        finger: 0, thigh: 0.15, shin: 0.15, foot: 0.15, toe: 0, other: 0}
@@ -169,6 +170,7 @@ character:
   up: ""                     # file up axis (x, y, z); "": detect
   still_joints: auto         # joints the motion never rotates: rigid (no DoFs; captured clips' helper and
                              #   mesh bones) | actuated | auto: rigid for frame data, actuated for keyframes
+  motion_limits: 0           # deg; > 0: each DoF's role limits narrowed to the motion's own range plus this
   roles:
     # mass_fraction: de Leva (1996) male segment mass fractions (trunk split into pelvis 11.17 %,
     #   spine 16.33 %, chest 15.96 %; head 6.94 % split into neck 1 % and head 5.94 %), shared by

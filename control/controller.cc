@@ -421,13 +421,7 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   int stance = -1, n_stance = 0;
   for (size_t i = 0; i < legs_.size(); ++i) {
     bool held = false;
-    for (int g : legs_[i].foot_geoms) {
-      switch (bc.stance) {
-        case BalanceConfig::Stance::kHeight: held = held || ref.geom_low[g] <= kHoldHeight; break;
-        case BalanceConfig::Stance::kHeld: held = held || ref.geom_held[g] != 0; break;
-        case BalanceConfig::Stance::kSlow: held = held || (ref.geom_low[g] <= kHoldHeight && ref.geom_speed[g] <= kStanceSpeed); break;
-      }
-    }
+    for (int g : legs_[i].foot_geoms) held = held || ReferenceStands(ref, g, bc.stance);
     if (held) {
       stance = static_cast<int>(i);
       ++n_stance;

@@ -100,9 +100,23 @@ inline TrackConfig IdVariant(const TrackConfig& tc) {
   return v;
 }
 
-// Whether the reference stream must carry what the id law needs (the id law may run).
+// Whether the reference stream must carry what the id law needs (the id law may run, or a held
+// rule reads RefStep::geom_held).
 inline bool NeedsIdReference(const TrackConfig& tc) {
-  return LawIsId(tc) || (tc.tracker == TrackerKind::kSampling && tc.sampling.base_mixed) || (tc.balance.enabled && tc.balance.stance == BalanceConfig::Stance::kHeld);
+  const bool sampling = tc.tracker == TrackerKind::kSampling;
+  return LawIsId(tc) || (sampling && tc.sampling.base_mixed) || (tc.balance.enabled && tc.balance.stance == BalanceConfig::Stance::kHeld) ||
+         (sampling && tc.sampling.contact_stance == BalanceConfig::Stance::kHeld);
+}
+
+// Whether the reference stands on geom g by the rule `stance` (control.balance.stance and
+// control.sampling.contact_stance). kHeld needs a stream made with NeedsIdReference.
+inline bool ReferenceStands(const RefStep& ref, int g, BalanceConfig::Stance stance) {
+  switch (stance) {
+    case BalanceConfig::Stance::kHeld: return ref.geom_held[g] != 0;
+    case BalanceConfig::Stance::kSlow: return ref.geom_low[g] <= kHoldHeight && ref.geom_speed[g] <= kStanceSpeed;
+    case BalanceConfig::Stance::kHeight: break;
+  }
+  return ref.geom_low[g] <= kHoldHeight;
 }
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).

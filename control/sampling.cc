@@ -210,7 +210,7 @@ struct Search {
     for (int g : foot_geoms) {
       bool touching = false;
       for (int c = 0; c < d->ncon && !touching; ++c) touching = d->contact[c].geom1 == g || d->contact[c].geom2 == g;
-      const bool held = ref.geom_low[g] <= kHoldHeight;
+      const bool held = ReferenceStands(ref, g, sc.contact_stance);
       contact += touching != held ? 1.0 : 0.0;
     }
     if (!foot_geoms.empty()) contact /= foot_geoms.size();

@@ -156,11 +156,12 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     *dst = ReadDouble(bn[key], f, std::string("control.balance.") + key);
     if (*dst < 0) throw InputError(f, LineOf(bn[key]), fmt::format("expected a non-negative control.balance.{}", key));
   }
-  const std::string stance = ReadString(bn["stance"], f, "control.balance.stance");
-  if (stance != "height" && stance != "held" && stance != "slow") {
-    throw InputError(f, LineOf(bn["stance"]), "expected control.balance.stance height, held or slow, got '" + stance + "'");
-  }
-  c.balance.stance = stance == "held" ? BalanceConfig::Stance::kHeld : stance == "slow" ? BalanceConfig::Stance::kSlow : BalanceConfig::Stance::kHeight;
+  auto read_stance = [&](const YAML::Node& node, const std::string& key) {
+    const std::string v = ReadString(node, f, key);
+    if (v != "height" && v != "held" && v != "slow") throw InputError(f, LineOf(node), "expected " + key + " height, held or slow, got '" + v + "'");
+    return v == "held" ? BalanceConfig::Stance::kHeld : v == "slow" ? BalanceConfig::Stance::kSlow : BalanceConfig::Stance::kHeight;
+  };
+  c.balance.stance = read_stance(bn["stance"], "control.balance.stance");
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };
@@ -192,6 +193,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);
+  sc.contact_stance = read_stance(sn["contact_stance"], "control.sampling.contact_stance");
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
     const auto role = sim::ParseRole(kv.first.Scalar());

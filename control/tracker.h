@@ -92,6 +92,8 @@ struct SamplingConfig {
   // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).
   double lost_pose = 0.07;
   int max_lost_backtracks = 40;  // per clip, the lost poses' own budget (whatever the clip's length)
+  // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
+  BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
   bool base_mixed = false;  // mixed: half the samples of each window with each base; the best wins
   double id_spread = 0.35;  // mixed: the id samples' spread, a fraction of the stable PD ones' (id is stiffer)
