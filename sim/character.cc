@@ -98,6 +98,7 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
   if (c.still_joints != "auto" && c.still_joints != "rigid" && c.still_joints != "actuated") {
     throw InputError(f, LineOf(node["still_joints"]), "expected character.still_joints auto, rigid or actuated, got '" + c.still_joints + "'");
   }
+  c.motion_limits_deg = NonNegative(node["motion_limits"], f, "character.motion_limits");
   for (const auto& kv : node["roles"]) {
     const Role r = ReadRole(kv.first, f);
     const YAML::Node& v = kv.second;

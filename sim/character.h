@@ -68,6 +68,9 @@ struct CharacterConfig {
   // capture never drives), "actuated" like any other; "auto" (resolved by ForClip): rigid for
   // frame data, actuated for keyframed clips (where a joint without keys is still a joint).
   std::string still_joints = "auto";
+  // When > 0 (deg): each DoF's limits (role defaults, not a skeleton's or a joint override's)
+  // narrowed to the motion's own range plus this margin.
+  double motion_limits_deg = 0;
   std::string source = "character";  // for error messages
 
   const RoleParams& role(Role r) const { return roles[static_cast<int>(r)]; }

@@ -961,6 +961,14 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         if (seen_lo[axis] - margin < lo || seen_hi[axis] + margin > hi) d.widened = true;
         lo = std::min(lo, seen_lo[axis] - margin);
         hi = std::max(hi, seen_hi[axis] + margin);
+        if (character.motion_limits_deg > 0 && has_frames) {
+          // Narrowed to the motion's own range plus character.motion_limits (the same for any
+          // axis convention): a 3-DoF joint's role limits are generous, and a search that
+          // corrects the targets drifts into rotations no body makes (a foot turned 80 degrees).
+          const double near = character.motion_limits_deg * kDegToRad;
+          if (type != DofType::kBall) lo = std::max(lo, seen_lo[axis] - near);
+          hi = std::min(hi, seen_hi[axis] + near);
+        }
         if (type == DofType::kBall) hi = std::min(hi, kPi);
       }
       d.lower[k] = lo;

@@ -457,6 +457,77 @@ Frame Time: 0.1
   }
 }
 
+// character.motion_limits narrows each role-default limit to the motion's own range plus the
+// margin (the range always holds the rest rotation); a joint override's limits stay as given.
+TEST(Compile, MotionLimitsAreTheMotionsRangePlusTheMargin) {
+  const std::string bvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 90 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LeftUpLeg
+  {
+    OFFSET 10 -5 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftLeg
+    {
+      OFFSET 0 -40 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftFoot
+      {
+        OFFSET 0 -45 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 0 15
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 90 0 0 0 0  -10 20 0  0 10 0  5 -5 8
+0 90 0 0 0 0    5 40 0  0 30 0  2 -20 3
+0 90 0 0 0 0    0 -8 0  0 60 0  4 10 1
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "limits.bvh");
+  const int hip = clip.skeleton.FindJoint("LeftUpLeg").value(), foot = clip.skeleton.FindJoint("LeftFoot").value();
+  auto range_deg = [](const CompiledModel& c, int j, int k) {
+    const int jid = c.model()->dof_jntid[c.joints()[j].dof_adr + k];
+    return std::array<double, 2>{c.model()->jnt_range[2 * jid] * 180 / M_PI, c.model()->jnt_range[2 * jid + 1] * 180 / M_PI};
+  };
+  const CompiledModel wide = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const CompiledModel near = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter("motion_limits: 20"), false), DefaultPhysics(), &clip.motion);
+  ASSERT_EQ(near.joints()[hip].type, DofType::kHinge3);
+  ASSERT_EQ(near.joints()[foot].type, DofType::kHinge3);
+  // Z X Y per joint: the motion's [min, max] with 0 in it.
+  const double hip_seen[3][2] = {{-10, 5}, {-8, 40}, {0, 0}}, foot_seen[3][2] = {{0, 5}, {-20, 10}, {0, 8}};
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(range_deg(wide, hip, k)[0], -150, 1e-9);  // the thigh role's limits
+    EXPECT_NEAR(range_deg(wide, hip, k)[1], 150, 1e-9);
+    EXPECT_NEAR(range_deg(wide, foot, k)[0], -90, 1e-9);
+    EXPECT_NEAR(range_deg(near, hip, k)[0], hip_seen[k][0] - 20, 1e-9) << k;
+    EXPECT_NEAR(range_deg(near, hip, k)[1], hip_seen[k][1] + 20, 1e-9) << k;
+    EXPECT_NEAR(range_deg(near, foot, k)[0], foot_seen[k][0] - 20, 1e-9) << k;
+    EXPECT_NEAR(range_deg(near, foot, k)[1], foot_seen[k][1] + 20, 1e-9) << k;
+  }
+  // Never wider than the role's limits; an override's limits as given.
+  const CompiledModel capped = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter("motion_limits: 120"), false), DefaultPhysics(), &clip.motion);
+  EXPECT_NEAR(range_deg(capped, foot, 1)[0], -90, 1e-9);
+  EXPECT_NEAR(range_deg(capped, foot, 1)[1], 90, 1e-9);
+  const CompiledModel given = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter("{motion_limits: 20, joints: {LeftFoot: {limits: [[-70, 75]]}}}"), false),
+                                      DefaultPhysics(), &clip.motion);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(range_deg(given, foot, k)[0], -70, 1e-9);
+    EXPECT_NEAR(range_deg(given, foot, k)[1], 75, 1e-9);
+  }
+  for (const auto& f : clip.motion.frames) ExpectSameKinematics(near, f, 1e-6);
+  EXPECT_THROW(DefaultCharacter("motion_limits: -5"), InputError);
+}
+
 // MotionBuilder-style helper bones (*_RIGMESH): leaves with their end site at their joint, one far
 // out along the arm, one rotated by the motion; and a hand whose end site is a 1.6 m placeholder.
 TEST(Compile, HelperBonesAndPlaceholderEndSitesAreNotBodyParts) {
