@@ -176,7 +176,7 @@ void AddSimCommands(CLI::App& app, int* exit_code) {
   merge->add_option("DIRS", ex->merge_dirs, "Shard output folders")->required();
   merge->add_option("--out", ex->merge_out, "Folder for the merged results.csv and results.jsonl")->required();
   merge->callback([ex, exit_code] { *exit_code = Guard([&] { return MergeExperiments(ex->merge_dirs, ex->merge_out); }); });
-  e->callback([e, merge, ex, exit_code] {
+  e->callback([merge, ex, exit_code] {
     if (merge->parsed()) return;
     *exit_code = Guard([&] {
       if (ex->file.empty()) throw InputError("experiment", 0, "expected an experiment file (or `merge DIR...`)");
