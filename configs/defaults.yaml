@@ -149,6 +149,7 @@ control:
       contact: 0.5           # fraction of foot geoms whose ground contact differs from the reference's
       effort: 0.01           # mean of (torque / strength)²
       correction: 1          # mean squared target correction, rad² (keeps corrections from wandering)
+      local: 0               # the bodies' mean squared distance from the reference's relative to the root, m²
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

@@ -220,11 +220,23 @@ struct Search {
       effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
     }
     effort /= std::max(1, m->nu);
+    double local = 0;  // as LocalError, squared
+    if (sc.w_local > 0) {
+      const int root = m->jnt_bodyid[0];
+      const Vector3d p0(d->xpos + 3 * root), r0(ref.body_pos.data() + 3 * root);
+      int n = 0;
+      for (int b = 1; b < m->nbody; ++b) {
+        if (b == root) continue;
+        local += ((Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0)).squaredNorm();
+        ++n;
+      }
+      if (n > 0) local /= n;
+    }
     double corr = 0;
     for (double c : w.correction) corr += c * c;
     if (!w.correction.empty()) corr /= w.correction.size();
     return sc.w_correction * corr + sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
-           sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort;
+           sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort + sc.w_local * local;
   }
 };
 

@@ -409,7 +409,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtracks_per_second=-1",
                                 "control.sampling.lost_pose=-0.1",
                                 "control.sampling.max_lost_backtracks=-1",
-                                "control.sampling.contact_stance=hover", "control.balance.stance=fast"}) {
+                                "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
     EXPECT_THROW(Track(clip, config), InputError) << bad;
