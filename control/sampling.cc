@@ -163,14 +163,16 @@ struct Search {
 
   // The pose's error: the mean distance of the bodies from where the reference has them relative
   // to the root (world axes: a turned root counts).
-  double LocalError(const mjData* d, const RefStep& ref) const {
+  // With `squared`, the mean squared distance (weights.local).
+  double LocalError(const mjData* d, const RefStep& ref, bool squared = false) const {
     const int root = m->jnt_bodyid[0];
     const Vector3d p0(d->xpos + 3 * root), r0(ref.body_pos.data() + 3 * root);
     double sum = 0;
     int n = 0;
     for (int b = 1; b < m->nbody; ++b) {
       if (b == root) continue;
-      sum += ((Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0)).norm();
+      const Vector3d e = (Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0);
+      sum += squared ? e.squaredNorm() : e.norm();
       ++n;
     }
     return n > 0 ? sum / n : 0.0;
@@ -220,18 +222,7 @@ struct Search {
       effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
     }
     effort /= std::max(1, m->nu);
-    double local = 0;  // as LocalError, squared
-    if (sc.w_local > 0) {
-      const int root = m->jnt_bodyid[0];
-      const Vector3d p0(d->xpos + 3 * root), r0(ref.body_pos.data() + 3 * root);
-      int n = 0;
-      for (int b = 1; b < m->nbody; ++b) {
-        if (b == root) continue;
-        local += ((Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0)).squaredNorm();
-        ++n;
-      }
-      if (n > 0) local /= n;
-    }
+    const double local = sc.w_local > 0 ? LocalError(d, ref, true) : 0.0;
     double corr = 0;
     for (double c : w.correction) corr += c * c;
     if (!w.correction.empty()) corr /= w.correction.size();
