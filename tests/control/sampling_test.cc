@@ -401,6 +401,30 @@ TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
   }
 }
 
+// The stance rules that control.balance.stance and control.sampling.contact_stance choose from:
+// a foot hovering 6 cm up in its own stance is held but not within 3 cm; a sliding foot on the
+// floor is within 3 cm but not slow.
+TEST(Sampling, StanceRulesTellHoveringAndSlidingFeet) {
+  using Stance = BalanceConfig::Stance;
+  internal::RefStep ref;
+  ref.geom_low = {0.06, 0.01, 0.01};
+  ref.geom_held = {1, 1, 0};
+  ref.geom_speed = {0.1, 0.9, 0.1};
+  const bool expected[3][3] = {{false, true, false}, {true, true, false}, {true, false, true}};  // height, held, slow
+  for (int g = 0; g < 3; ++g) {
+    EXPECT_EQ(internal::ReferenceStands(ref, g, Stance::kHeight), expected[g][0]) << g;
+    EXPECT_EQ(internal::ReferenceStands(ref, g, Stance::kHeld), expected[g][1]) << g;
+    EXPECT_EQ(internal::ReferenceStands(ref, g, Stance::kSlow), expected[g][2]) << g;
+  }
+  // The held flags are computed only in a stream made for them: contact_stance held asks for it.
+  TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  tc.tracker = TrackerKind::kSampling;
+  tc.balance.enabled = false;
+  EXPECT_FALSE(internal::NeedsIdReference(tc));
+  tc.sampling.contact_stance = Stance::kHeld;
+  EXPECT_TRUE(internal::NeedsIdReference(tc));
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
