@@ -83,32 +83,143 @@ def wave():
     write("wave", "raise the right arm and wave, 4 s", keys)
 
 
+# --- The walk: feet planted on the floor, legs by two-link inverse kinematics ------------------
+# Segment lengths and offsets of configs/skeletons/human.yaml (metres, Y up, +Z forward, left +X).
+HIP_Y, HIP_X = -0.05, 0.09   # hip joint below and beside the root
+THIGH, SHIN = 0.42, 0.40
+ANKLE_Y = 0.08               # ankle height over the floor with the sole flat (toe base 5 cm lower, 3 cm up)
+
+
+def rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return [[1, 0, 0], [0, c, -s], [0, s, c]]
+
+
+def ry(a):
+    c, s = math.cos(a), math.sin(a)
+    return [[c, 0, s], [0, 1, 0], [-s, 0, c]]
+
+
+def rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return [[c, -s, 0], [s, c, 0], [0, 0, 1]]
+
+
+def mul(a, b):
+    return [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
+def tr(a):
+    return [[a[j][i] for j in range(3)] for i in range(3)]
+
+
+def apply(r, v):
+    return [sum(r[i][k] * v[k] for k in range(3)) for i in range(3)]
+
+
+def zxy(r):
+    """Degrees [z, x, y] with r = Rz Rx Ry (the skeleton's rotation_order ZXY)."""
+    b = math.asin(max(-1.0, min(1.0, r[2][1])))
+    return [math.degrees(math.atan2(-r[0][1], r[1][1])), math.degrees(b), math.degrees(math.atan2(-r[2][0], r[2][2]))]
+
+
+def leg_ik(pelvis, hip, ankle):
+    """Hip [z, x, y], knee and ankle [z, x, y] (degrees) that put the ankle at `ankle` with the sole
+    flat and facing +Z; `pelvis` is the root's rotation matrix, `hip` the hip joint's world position."""
+    a = apply(tr(pelvis), [ankle[i] - hip[i] for i in range(3)])
+    d = min(math.sqrt(sum(x * x for x in a)), THIGH + SHIN - 1e-9)
+    knee = math.acos(max(-1.0, min(1.0, (d * d - THIGH ** 2 - SHIN ** 2) / (2 * THIGH * SHIN))))
+    # The leg hanging from the hip with the knee bent, before the hip turns it: thigh + Rx(knee) shin.
+    vy, vz = -THIGH - SHIN * math.cos(knee), -SHIN * math.sin(knee)
+    r = math.hypot(a[0], a[1])
+    gamma = math.atan2(a[0], -a[1])                      # about Z: the leg out to the side
+    alpha = math.atan2(a[2], -r) - math.atan2(vz, vy)    # about X: the leg forward or back
+    hip_r = mul(rz(gamma), rx(alpha))
+    shin_w = mul(pelvis, mul(hip_r, rx(knee)))
+    return zxy(hip_r), math.degrees(knee), zxy(tr(shin_w))
+
+
 def walk():
-    period, speed, duration = 1.0, 1.1, 5.0
+    """5 s from standing to a 1 m/s walk: 1 s strides, each foot 60 % of the time on the floor. A
+    foot in stance stays where it was put down (no sliding); it is put down under where the hip
+    will be at the middle of its stance. The pelvis stays level, at most 0.885 m high (hip joints)
+    and otherwise as high as both legs reach their ankles with the knees bent 8 degrees, so it
+    bobs about 4.5 cm, lowest in double support; it sways 2 cm over the stance foot."""
+    period, duty, speed, duration, ramp_t = 1.0, 0.6, 1.0, 5.0, 0.5
+    swing = (1 - duty) * period
+    sway, clearance, knee_min, bend, hip_max = 0.02, 0.06, math.radians(8), 2.0, 0.885
+    leg_max = math.sqrt(THIGH ** 2 + SHIN ** 2 + 2 * THIGH * SHIN * math.cos(knee_min))
+
+    def root_z(t):  # accelerates from rest to `speed` over ramp_t
+        if t <= 0:
+            return 0.0
+        return speed * (t * t / (2 * ramp_t) if t < ramp_t else t - ramp_t / 2)
+
+    # Stances: [start, end) per side. The right foot leads (its stance starts at 0), the left trails
+    # (its stance ends at 0.1 s); both first stances stand where the feet start, side by side.
+    def stances(first_start):
+        out, s = [], first_start
+        while s < duration + period:
+            out.append((s, s + duty * period))
+            s += period
+        return out
+    sides = {"Left": (+HIP_X, stances(-0.5)), "Right": (-HIP_X, stances(0.0))}
+
+    def foot(side, t):  # ankle position
+        x, st = sides[side]
+        plants = [0.0 if i == 0 else root_z((a + b) / 2) for i, (a, b) in enumerate(st)]
+        for i, (a, b) in enumerate(st):
+            if a <= t < b:
+                return [x, ANKLE_Y, plants[i]]
+            if i + 1 < len(st) and b <= t < st[i + 1][0]:
+                u = (t - b) / swing
+                s = 0.5 - 0.5 * math.cos(math.pi * u)
+                z = plants[i] + s * (plants[i + 1] - plants[i])
+                return [x, ANKLE_Y + clearance * math.sin(math.pi * u), z]
+        return [x, ANKLE_Y, plants[0]]
+
+    def root(t):
+        # Over the left foot at its mid-stance (t = -0.2, 0.8, ...), over the right half a period on.
+        ramp = min(1.0, t / ramp_t)
+        x = sway * ramp * math.cos(2 * math.pi * (t + 0.2) / period)
+        return [x, root_z(t)]
+
+    def height(t):  # hip joint height from which both legs reach their ankles with the knee bent knee_min
+        xz = root(t)
+        h = hip_max
+        for side in sides:
+            p = foot(side, t)
+            dx, dz = xz[0] + (HIP_X if side == "Left" else -HIP_X) - p[0], xz[1] - p[2]
+            h = min(h, p[1] + math.sqrt(leg_max ** 2 - dx * dx - dz * dz))
+        return h
+
+    dt = 0.05
+    n = int(round(duration / dt))
     keys = []
-    n = int(duration / 0.1)
     for i in range(n + 1):
-        t = i * 0.1
-        ramp = min(1.0, t / 0.5)  # start from standing
-        p = 2 * math.pi * t / period
-        hip_l = -20 * math.sin(p) * ramp
-        hip_r = 20 * math.sin(p) * ramp
-        knee_l = 5 + 45 * max(0.0, math.sin(p - 1.9)) * ramp
-        knee_r = 5 + 45 * max(0.0, math.sin(p + math.pi - 1.9)) * ramp
-        ank_l = 8 * math.sin(p - 0.5) * ramp
-        ank_r = 8 * math.sin(p + math.pi - 0.5) * ramp
-        z = speed * (t - 0.25 * min(t, 0.5) ** 2 / 0.5 if t < 0.5 else t - 0.125)
-        bob = 0.015 * math.cos(2 * p) * ramp
-        keys.append({"time": t, "root_position": [0, 0.935 + bob, z],
-                     "root_rotation": [0, 0, 4 * math.sin(p) * ramp],
-                     "joints": {"LeftUpLeg": [0, hip_l, 0], "RightUpLeg": [0, hip_r, 0],
-                                "LeftLeg": knee_l, "RightLeg": knee_r,
-                                "LeftFoot": [0, ank_l, 0], "RightFoot": [0, ank_r, 0],
-                                "Spine": [0, 3, -2 * math.sin(p) * ramp],
-                                "LeftArm": [-80, 0, 15 * math.sin(p) * ramp],
-                                "RightArm": [80, 0, 15 * math.sin(p) * ramp],
-                                "LeftForeArm": 15, "RightForeArm": 15}})
-    write("walk", "a 5 s walk at 1.1 m/s, 1 s stride, starting from standing", keys)
+        t = i * dt
+        # The lower envelope of parabolas hung from the reachable heights: never above them, and
+        # the double supports' dips rounded (a vertical acceleration of at most 2 * bend m/s²), so
+        # that the keys' interpolation follows it.
+        hip_y = min(height(t + k * 0.005) + bend * (k * 0.005) ** 2 for k in range(-60, 61))
+        x, z = root(t)
+        pelvis = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+        p = 2 * math.pi * (t - 0.25) / period  # the left leg most forward at sin(p) = 1 (its heel strike)
+        ramp = min(1.0, t / ramp_t)
+        joints = {}
+        for side, sx in (("Left", HIP_X), ("Right", -HIP_X)):
+            hip = [x + sx, hip_y, z]
+            hip_a, knee, ank = leg_ik(pelvis, hip, foot(side, t))
+            joints[side + "UpLeg"] = hip_a
+            joints[side + "Leg"] = knee
+            joints[side + "Foot"] = ank
+        joints.update({"Spine": [0, 3, -2 * math.sin(p) * ramp],
+                       "LeftArm": [-80, 0, 15 * math.sin(p) * ramp],
+                       "RightArm": [80, 0, 15 * math.sin(p) * ramp],
+                       "LeftForeArm": 15, "RightForeArm": 15})
+        keys.append({"time": t, "root_position": [x, hip_y - HIP_Y, z], "root_rotation": [0, 0, 0],
+                     "joints": joints})
+    write("walk", "a 5 s walk from standing to 1 m/s, 1 s strides, feet planted (leg IK)", keys)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@
 #include "model/bvh.h"
 #include "model/error.h"
 #include "model/keyframe_io.h"
+#include "model/kinematics.h"
 #include "tests/test_support.h"
 
 namespace charsim::model {
@@ -28,6 +29,60 @@ TEST(Keyframes, EmbeddedDefaultsLoad) {
     EXPECT_NEAR(c.units.height, 1.66, 0.05) << m;
   }
   EXPECT_GE(ReadMotionFile("configs/motions/walk.yaml").duration(), 4.0);
+}
+
+TEST(Keyframes, TheWalksStanceFeetStayWhereTheyArePutDown) {
+  // The shipped walk (scripts/make_motions.py: legs by inverse kinematics) walks over still
+  // ground. Sampled at 120 Hz, between keys as well: while a toe stays within 8 mm of its lowest
+  // height it stays within 1 cm of where it stood at the middle of that stance (the walk before
+  // the sixteenth session slid its stance feet 30-40 cm, at up to 2 m/s). Each foot stands 50-70 %
+  // of the time and puts itself down at least 5 times, one at least always stands, and the root
+  // goes 4 m.
+  const Clip c = ReadMotionFile("configs/motions/walk.yaml");
+  ASSERT_TRUE(c.keyframes.has_value());
+  const double dt = 1.0 / 120, duration = c.keyframes->keys.back().time;
+  const int n = static_cast<int>(duration / dt);
+  const int toes[2] = {c.skeleton.FindSegment("LeftToeBase").value(), c.skeleton.FindSegment("RightToeBase").value()};
+  std::vector<Eigen::Vector3d> toe[2], root;
+  Posture posture;
+  SkeletonPose pose;
+  for (int i = 0; i <= n; ++i) {
+    c.keyframes->Sample(i * dt, &posture);
+    ForwardKinematics(c.skeleton, posture, &pose);
+    for (int f = 0; f < 2; ++f) toe[f].push_back(pose.segment_positions[toes[f]]);
+    root.push_back(posture.root_position);
+  }
+  const auto horizontal = [](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return std::hypot(a.x() - b.x(), a.z() - b.z()); };
+  std::vector<bool> stands[2];
+  for (int f = 0; f < 2; ++f) {
+    double lowest = 1e9;
+    for (const auto& p : toe[f]) lowest = std::min(lowest, p.y());
+    for (const auto& p : toe[f]) stands[f].push_back(p.y() < lowest + 0.008);
+    int stances = 0, standing = 0, counted = 0;
+    double slide = 0;
+    for (int i = 0; i <= n;) {
+      if (!stands[f][i]) {
+        ++i;
+        continue;
+      }
+      int j = i;
+      while (j <= n && stands[f][j]) ++j;  // one stance: samples [i, j)
+      ++stances;
+      for (int k = i; k < j; ++k) slide = std::max(slide, horizontal(toe[f][k], toe[f][(i + j) / 2]));
+      i = j;
+    }
+    for (int i = 0; i <= n; ++i) {
+      if (i * dt < 1.0) continue;  // after the first steps
+      standing += stands[f][i];
+      ++counted;
+    }
+    EXPECT_LT(slide, 0.01) << "foot " << f;
+    EXPECT_GE(stances, 5) << "foot " << f;
+    EXPECT_GT(standing, 0.5 * counted) << "foot " << f;
+    EXPECT_LT(standing, 0.7 * counted) << "foot " << f;
+  }
+  for (int i = 0; i <= n; ++i) EXPECT_TRUE(stands[0][i] || stands[1][i]) << "both feet up at " << i * dt << " s";
+  EXPECT_GT(root.back().z() - root.front().z(), 4.0);
 }
 
 TEST(Keyframes, UnnamedJointsHoldTheirPreviousKey) {

@@ -152,10 +152,9 @@ TEST(Belt, NoBeltUnderSlidesThatAreShortOrChangeDirection) {
   EXPECT_TRUE(InferBelt(c, MovedStand(c, 6.0, [](double t) { return Eigen::Vector3d(1.2 * std::clamp(t - 1.0, 0.0, 4.0), 0, 0); }).motion).found());
 }
 
-TEST(Belt, NoBeltUnderTheShippedStandingMotions) {
-  // (The shipped keyframed walk is not here: its feet slide forward on the floor during stance,
-  // at up to 2 m/s, and the tracker does not look for belts under keyframed clips.)
-  for (const char* name : {"stand", "squat", "wave"}) {
+TEST(Belt, NoBeltUnderTheShippedMotions) {
+  // The walk's stance feet stay where they were put down, as a walk over still ground does.
+  for (const char* name : {"stand", "squat", "wave", "walk"}) {
     const model::Clip clip = model::ReadMotionFile(std::string("configs/motions/") + name + ".yaml");
     const CompiledModel c = Compile(clip.skeleton, clip.units, Character(), Physics(), &clip.motion);
     EXPECT_FALSE(InferBelt(c, clip.motion).found()) << name;
