@@ -142,15 +142,7 @@ TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
 TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   // The inverse-dynamics base (with root-target corrections): the same guarantees.
   const model::Clip clip = ShortWalk(0.4);
-  // Lost poses are not what this test is about. On the skating keyframed walk they back up many
-  // windows, how many depending on bits that differ between compilers: the test took 4 s with
-  // gcc -O2 and 165 s in clang's sanitized build.
-  const auto search = [] {
-    YAML::Node c = SmallSearch();
-    SetConfigValue(c, "control.sampling.lost_pose=0");
-    return c;
-  };
-  YAML::Node config = search();
+  YAML::Node config = SmallSearch();
   SetConfigValue(config, "control.sampling.base=id");
   SetConfigValue(config, "control.sampling.sigma_root_position=0.02");
   const TrackHooks one = Threads(1), two = Threads(2);
@@ -160,10 +152,10 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
   EXPECT_EQ(a.report["assist_impulse_Ns"].get<double>(), 0.0);
   EXPECT_TRUE(a.report["replay_exact"].get<bool>()) << a.report.dump(2);
   // Root position corrections (3) join the joint ones.
-  const TrackResult spd = Track(clip, search(), one);
+  const TrackResult spd = Track(clip, SmallSearch(), one);
   EXPECT_EQ(a.report["corrected_dofs"].get<int>(), spd.report["corrected_dofs"].get<int>() + 3);
   // The mixed base: each window's best sample picks its law; the replay runs the same laws.
-  YAML::Node mixed = search();
+  YAML::Node mixed = SmallSearch();
   SetConfigValue(mixed, "control.sampling.base=mixed");
   const TrackResult c = Track(clip, mixed, one);
   const TrackResult d = Track(clip, mixed, two);
@@ -178,16 +170,14 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
 }
 
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
-  // Stable PD alone falls at 0.76 s; the search, with the same strength and no external force,
-  // must get past it. The shipped walk skates, so with the lost-pose rule its windows keep losing
-  // the pose and back up (40 s here, 260 s in the sanitized build); falls alone are the point.
-  const model::Clip clip = ShortWalk(1.2);
+  // Stable PD alone falls at 1.03 s; the search, with the same strength and no external force,
+  // must get past it.
+  const model::Clip clip = ShortWalk(1.4);
   YAML::Node spd = DefaultConfig();
   const TrackResult plain = Track(clip, spd);
   ASSERT_TRUE(plain.report["fell"].get<bool>());
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.tracker=sampling");
-  SetConfigValue(config, "control.sampling.lost_pose=0");
   const TrackResult searched = Track(clip, config);
   EXPECT_EQ(searched.report["assist_impulse_Ns"].get<double>(), 0.0);
   const double plain_fall = plain.report["fall_time_s"].get<double>();
