@@ -170,7 +170,7 @@ TEST(Sampling, IdBaseIsDeterministicAcrossThreadsAndReplaysExactly) {
 }
 
 TEST(Sampling, SearchKeepsTheKeyframedWalkUpLongerThanStablePd) {
-  // Stable PD alone falls at 1.03 s; the search, with the same strength and no external force,
+  // Stable PD alone falls at 1.02 s; the search, with the same strength and no external force,
   // must get past it.
   const model::Clip clip = ShortWalk(1.4);
   YAML::Node spd = DefaultConfig();
