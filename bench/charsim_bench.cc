@@ -112,7 +112,9 @@ Replay& GetReplay(bool assisted) {
     r->clip = TrackClip();
     r->config = DefaultConfig();
     if (assisted) SetConfigValue(r->config, "control.assist.enabled=true");
-    control::Track(r->clip, r->config, {.log = &r->log});
+    control::TrackHooks hooks;
+    hooks.log = &r->log;
+    control::Track(r->clip, r->config, hooks);
     const control::TrackConfig tc = control::ReadTrackConfig(r->config);
     r->compiled = control::CompileForTrack(r->clip, tc);  // the model Track itself simulates
   }
