@@ -125,10 +125,12 @@ control:
                              #   is known to be under; exact: the same choices and bits as false, fewer steps
     max_backtracks: 40       # per clip: when every sample falls, search earlier windows again
     backtracks_per_second: 6 # of clip: a longer clip's budget, where that is more than max_backtracks
-    backtrack_windows: 2     # windows to back up (their sigma doubles, at most 3 times)
+    backtrack_windows: 2     # windows to back up (their spread grows, see backtrack_spread)
     backtrack_farther: 2     # a further backtrack from the same window backs up this many times as far
                              #   (2: 2, 4, 8 windows; 1: always backtrack_windows)
     backtrack_samples: 2     # and their samples multiply by this each time (1: the same samples)
+    backtrack_spread: 2      # and their spread (sigma and its 3-sigma clamp) by this, at most 3 times
+                             #   (1: the same spread)
     survivors: 3             # the best samples kept as the next window's start states (SAMCON's saved
                              #   samples); the samples are shared among them, each searched on its own
     lost_pose: 0.07          # m: a window whose best sample's pose error (the bodies' mean distance from

@@ -377,8 +377,8 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const int ne = std::max(1, std::min(per, static_cast<int>(std::lround(static_cast<double>(sc.elites) * per / samples))));
     const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? per : std::min(per, std::max(ne, static_cast<int>(std::ceil(sc.screen * per))));
     // An earlier window may be backed over more often than 3 times (a later window's backtracks
-    // reach it too): its spread still doubles at most 3 times.
-    const double boost = std::pow(2.0, tries);
+    // reach it too): its spread still grows (by backtrack_spread) at most 3 times.
+    const double boost = std::pow(sc.backtrack_spread, tries);
     std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(dims));
     for (int n = 0; n < n_nodes; ++n) {
       mean[n] = nodes[n].knot;

@@ -190,6 +190,10 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.backtrack_farther = whole("backtrack_farther", 1, 4);
   sc.survivors = whole("survivors", 1, 1000);
   sc.backtrack_samples = whole("backtrack_samples", 1, 4);
+  sc.backtrack_spread = ReadDouble(sn["backtrack_spread"], f, "control.sampling.backtrack_spread");
+  if (!(sc.backtrack_spread >= 1 && sc.backtrack_spread <= 4)) {
+    throw InputError(f, LineOf(sn["backtrack_spread"]), fmt::format("expected control.sampling.backtrack_spread in [1, 4], got {}", sc.backtrack_spread));
+  }
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);

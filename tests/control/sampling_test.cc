@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "control/internal.h"
+#include "control/sampling.h"
 #include "control/tracker.h"
 #include "model/bvh.h"
 #include "model/config.h"
@@ -224,6 +225,40 @@ TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }
 
+TEST(Sampling, BackedUpWindowsWidenTheirSpreadByBacktrackSpread) {
+  // The walk loses a 2 cm pose (as in AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget): windows
+  // are searched again, their spread and the clamp of their corrections (3 sigma of their role)
+  // multiplied by backtrack_spread per attempt. With 1 no committed correction passes 3 x 0.15 rad
+  // (the largest sigma), and the search differs from the default's (2); with either, 1 and 2
+  // threads commit the same plan.
+  const model::Clip clip = ShortWalk(0.6);
+  const auto search = [&](const char* spread, int threads) {
+    YAML::Node config = SmallSearch();
+    for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
+                          "control.sampling.lost_pose=0.02"}) {
+      SetConfigValue(config, s);
+    }
+    SetConfigValue(config, std::string("control.sampling.backtrack_spread=") + spread);
+    const TrackConfig tc = ReadTrackConfig(config);
+    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+    const double dt = compiled.model()->opt.timestep;
+    const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * dt))));
+    const long n_steps = static_cast<long>(std::ceil(clip.duration() / dt - 1e-9));
+    return internal::SearchCorrections(clip, compiled, tc, 0.0, n_steps, control_every, {nullptr, nullptr, threads});
+  };
+  const internal::SamplingOutcome same = search("1", 1), wider = search("2", 1);
+  ASSERT_GT(same.backtracks, 0);
+  ASSERT_EQ(same.backtracks, wider.backtracks);
+  double most = 0;
+  for (const auto& knot : same.plan.knots) {
+    for (double v : knot) most = std::max(most, std::abs(v));
+  }
+  EXPECT_LE(most, 3 * 0.15 + 1e-12);
+  EXPECT_NE(same.plan.knots, wider.plan.knots);
+  EXPECT_EQ(same.plan.knots, search("1", 2).plan.knots);
+  EXPECT_EQ(wider.plan.knots, search("2", 2).plan.knots);
+}
+
 TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
   // Every sample falls (a root drift limit of 1 mm): with backtrack_farther 2 the second and third
   // backtrack from a window back up 4 and 8 windows instead of 2, so more windows are searched
@@ -420,7 +455,7 @@ TEST(Sampling, BadSettingsAreErrors) {
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
                                 "control.sampling.window=0", "control.sampling.sigma.thigh=-1", "control.sampling.weights.root=-2",
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
-                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtracks_per_second=-1",
+                                "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtrack_spread=0.5", "control.sampling.backtracks_per_second=-1",
                                 "control.sampling.lost_pose=-0.1",
                                 "control.sampling.max_lost_backtracks=-1",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
