@@ -229,8 +229,8 @@ TEST(Sampling, BackedUpWindowsWidenTheirSpreadByBacktrackSpread) {
   // The walk loses a 2 cm pose (as in AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget): windows
   // are searched again, their spread and the clamp of their corrections (3 sigma of their role)
   // multiplied by backtrack_spread per attempt. With 1 no committed correction passes 3 x 0.15 rad
-  // (the largest sigma), and the search differs from the default's (2); with either, 1 and 2
-  // threads commit the same plan.
+  // (the largest sigma), and the search differs from that with 2 (the default until the sixteenth
+  // session); with either, 1 and 2 threads commit the same plan.
   const model::Clip clip = ShortWalk(0.6);
   const auto search = [&](const char* spread, int threads) {
     YAML::Node config = SmallSearch();
