@@ -129,8 +129,9 @@ control:
     backtrack_farther: 2     # a further backtrack from the same window backs up this many times as far
                              #   (2: 2, 4, 8 windows; 1: always backtrack_windows)
     backtrack_samples: 2     # and their samples multiply by this each time (1: the same samples)
-    backtrack_spread: 1      # and their spread (sigma and its 3-sigma clamp) by this, at most 3 times
-                             #   (1: the same spread, only more samples; 2 until the sixteenth session)
+    backtrack_spread: 2      # and, backed up because every sample fell, their spread (sigma and its 3-sigma
+                             #   clamp) by this, at most 3 times (1: the same spread); a lost pose's backtrack
+                             #   keeps the spread (until the sixteenth session it grew as well)
     survivors: 3             # the best samples kept as the next window's start states (SAMCON's saved
                              #   samples); the samples are shared among them, each searched on its own
     lost_pose: 0.07          # m: a window whose best sample's pose error (the bodies' mean distance from

@@ -324,6 +324,8 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     layers[0][0].state->Save(m, d0.get());
   }
   std::vector<int> attempts(n_windows, 0);
+  // Of those, the searches again after every sample fell (lost poses' do not widen the spread).
+  std::vector<int> fall_attempts(n_windows, 0);
   // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
   // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
   out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
@@ -376,9 +378,12 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     // Elites: the same fraction of each survivor's share as of all samples.
     const int ne = std::max(1, std::min(per, static_cast<int>(std::lround(static_cast<double>(sc.elites) * per / samples))));
     const int keep = sc.screen >= 1.0 || s.lookahead_steps == 0 ? per : std::min(per, std::max(ne, static_cast<int>(std::ceil(sc.screen * per))));
-    // An earlier window may be backed over more often than 3 times (a later window's backtracks
-    // reach it too): its spread still grows (by backtrack_spread) at most 3 times.
-    const double boost = std::pow(sc.backtrack_spread, tries);
+    // Backed up after every sample fell, a window searches wider: its spread (and the clamp of its
+    // corrections) grows by backtrack_spread per such attempt, at most 3 times (an earlier window
+    // may be backed over more often: a later window's backtracks reach it too). Backed up for a
+    // lost pose, it only draws more samples: a wider spread there took corrections no body makes
+    // (mass_run's stance foot turned 100 degrees about the leg).
+    const double boost = std::pow(sc.backtrack_spread, std::min(fall_attempts[w], 3));
     std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(dims));
     for (int n = 0; n < n_nodes; ++n) {
       mean[n] = nodes[n].knot;
@@ -560,7 +565,10 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       if (lost) ++out.lost_backtracks;
       --left;
       ++out.backtracks;
-      for (long b = w - back; b <= w; ++b) ++attempts[b];
+      for (long b = w - back; b <= w; ++b) {
+        ++attempts[b];
+        if (!lost) ++fall_attempts[b];
+      }
       w -= back;
       layers.resize(w + 1);
       continue;

@@ -87,7 +87,7 @@ struct SamplingConfig {
   double backtracks_per_second = 6;  // of clip: a long clip's budget, where more than max_backtracks
   int backtrack_farther = 2;  // each further backtrack from the same window backs up this many times as far
   int backtrack_samples = 2;  // a backed-up window's samples multiply by this per attempt
-  double backtrack_spread = 1;  // and their spread (and its 3-sigma clamp) by this (1: the same spread)
+  double backtrack_spread = 2;  // after falls (not lost poses), their spread and its 3-sigma clamp by this
   int survivors = 3;  // states kept per window boundary (SAMCON's saved samples), each searched on
   // A window whose best sample's pose error (the bodies' mean distance from the reference's,
   // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).

@@ -225,12 +225,11 @@ TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
 }
 
-TEST(Sampling, BackedUpWindowsWidenTheirSpreadByBacktrackSpread) {
-  // The walk loses a 2 cm pose (as in AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget): windows
-  // are searched again, their spread and the clamp of their corrections (3 sigma of their role)
-  // multiplied by backtrack_spread per attempt. With 1 no committed correction passes 3 x 0.15 rad
-  // (the largest sigma), and the search differs from that with 2 (the default until the sixteenth
-  // session); with either, 1 and 2 threads commit the same plan.
+TEST(Sampling, ALostPosesBacktrackKeepsTheSpread) {
+  // The walk loses a 2 cm pose (as in AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget), so windows
+  // are searched again with more samples but the same spread, whatever backtrack_spread (which
+  // widens the search after falls): the same plan with 1, 2 and 4, no committed correction past
+  // 3 x 0.15 rad (3 sigma of the largest role sigma), and the same plan with 2 threads.
   const model::Clip clip = ShortWalk(0.6);
   const auto search = [&](const char* spread, int threads) {
     YAML::Node config = SmallSearch();
@@ -246,17 +245,17 @@ TEST(Sampling, BackedUpWindowsWidenTheirSpreadByBacktrackSpread) {
     const long n_steps = static_cast<long>(std::ceil(clip.duration() / dt - 1e-9));
     return internal::SearchCorrections(clip, compiled, tc, 0.0, n_steps, control_every, {nullptr, nullptr, threads});
   };
-  const internal::SamplingOutcome same = search("1", 1), wider = search("2", 1);
-  ASSERT_GT(same.backtracks, 0);
-  ASSERT_EQ(same.backtracks, wider.backtracks);
+  const internal::SamplingOutcome a = search("2", 1);
+  ASSERT_EQ(a.lost_backtracks, 3);
+  ASSERT_EQ(a.backtracks, 3);
   double most = 0;
-  for (const auto& knot : same.plan.knots) {
+  for (const auto& knot : a.plan.knots) {
     for (double v : knot) most = std::max(most, std::abs(v));
   }
   EXPECT_LE(most, 3 * 0.15 + 1e-12);
-  EXPECT_NE(same.plan.knots, wider.plan.knots);
-  EXPECT_EQ(same.plan.knots, search("1", 2).plan.knots);
-  EXPECT_EQ(wider.plan.knots, search("2", 2).plan.knots);
+  EXPECT_EQ(a.plan.knots, search("1", 1).plan.knots);
+  EXPECT_EQ(a.plan.knots, search("4", 1).plan.knots);
+  EXPECT_EQ(a.plan.knots, search("2", 2).plan.knots);
 }
 
 TEST(Sampling, FurtherBacktracksFromOneWindowBackUpFarther) {
