@@ -38,6 +38,16 @@ YAML::Node SmallSearch(uint64_t seed = 7) {
   return config;
 }
 
+// SmallSearch with lost poses backed up past `lost_pose` (m) on a budget of 3, falls on one of 2.
+YAML::Node LostPoseSearch(const std::string& lost_pose) {
+  YAML::Node config = SmallSearch();
+  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0"}) {
+    SetConfigValue(config, s);
+  }
+  SetConfigValue(config, "control.sampling.lost_pose=" + lost_pose);
+  return config;
+}
+
 TrackHooks Threads(int n) {
   TrackHooks hooks;
   hooks.threads = n;
@@ -232,11 +242,7 @@ TEST(Sampling, ALostPosesBacktrackKeepsTheSpread) {
   // 3 x 0.15 rad (3 sigma of the largest role sigma), and the same plan with 2 threads.
   const model::Clip clip = ShortWalk(0.6);
   const auto search = [&](const char* spread, int threads) {
-    YAML::Node config = SmallSearch();
-    for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
-                          "control.sampling.lost_pose=0.02"}) {
-      SetConfigValue(config, s);
-    }
+    YAML::Node config = LostPoseSearch("0.02");
     SetConfigValue(config, std::string("control.sampling.backtrack_spread=") + spread);
     const TrackConfig tc = ReadTrackConfig(config);
     const sim::CompiledModel compiled = CompileForTrack(clip, tc);
@@ -293,14 +299,7 @@ TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
   // (max_backtracks 2) is untouched.
   // Deterministic across threads, an exact replay; a threshold no pose reaches changes nothing.
   const model::Clip clip = ShortWalk(0.6);
-  YAML::Node config = SmallSearch();
-  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
-                        "control.sampling.lost_pose=0"}) {
-    SetConfigValue(config, s);
-  }
-  YAML::Node lost = YAML::Clone(config), far = YAML::Clone(config);
-  SetConfigValue(lost, "control.sampling.lost_pose=0.02");
-  SetConfigValue(far, "control.sampling.lost_pose=10");
+  const YAML::Node config = LostPoseSearch("0"), lost = LostPoseSearch("0.02"), far = LostPoseSearch("10");
   const TrackResult off = Track(clip, config, Threads(1));
   const TrackResult a = Track(clip, lost, Threads(1));
   const TrackResult b = Track(clip, lost, Threads(2));
