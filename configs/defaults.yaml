@@ -24,6 +24,9 @@ sim:
   treadmill: auto            # auto: where the stance feet slide at a steady speed for 2 s or more (a
                              #   treadmill), track in the belt's frame (the root moved by the belt's
                              #   travel) and write the output back on the belt; off: the frames as they are
+  treadmill_inertia: true    # in the belt's frame, a belt speeding up or slowing down is felt as m x its
+                             #   acceleration on every body (the frame's inertia, as gravity is felt; no
+                             #   push from outside); false: the belt's frame is taken as inertial
   damping: auto              # where joint damping acts: integrator (MuJoCo's implicit Euler damping: a second
                              #   factorization of the mass matrix every step) | controller (stable PD laws only:
                              #   taken implicitly in the stable PD step, applied as a passive force; the sampling

@@ -19,7 +19,8 @@ Vector3d ClampNorm(const Vector3d& v, double max) {
 
 }  // namespace
 
-ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law)
+ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law,
+                                 const sim::Belt* belt)
     : clip_(clip),
       compiled_(compiled),
       m_(compiled.model()),
@@ -31,6 +32,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
       // splines: 1/120 s.
       fd_h_(clip.keyframes ? std::min(clip.motion.frame_time, 1.0 / 120.0) : clip.motion.frame_time),
       for_id_law_(for_id_law),
+      belt_(belt && belt->found() ? belt : nullptr),
       ref_data_(mj_makeData(compiled.model())) {
   step_.q.resize(m_->nq);
   step_.v.resize(m_->nv);
@@ -136,6 +138,7 @@ void ReferenceStream::Sample(double t, bool first) {
 const RefStep& ReferenceStream::Next(long k) {
   Sample(k * control_dt_, last_k_ < 0);
   last_k_ = k;
+  if (belt_) step_.frame_accel.head<2>() = belt_->Acceleration(t0_ + k * control_dt_);
   if (k % kGeometryEvery == 0 && k != geom_k_) {
     mjData* rd = ref_data_.get();
     std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
@@ -527,6 +530,11 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
   const double dt = m->opt.timestep;
   const double* q_ref = ref.q.data();
   const double* v_ref = ref.v.data();
+  // The tracked frame's inertia (a treadmill's belt speeding up): each body's mass times the
+  // frame's acceleration, at its centre of mass (MuJoCo applies xfrc_applied there).
+  for (int b = 1; b < m->nbody; ++b) {
+    for (int k = 0; k < 3; ++k) d->xfrc_applied[6 * b + k] = m->body_mass[b] * ref.frame_accel[k];
+  }
   // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
   for (int dof = 0; dof < nv; ++dof) {
     perr_[dof] = 0;

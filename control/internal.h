@@ -14,6 +14,7 @@
 #include "control/contact_id.h"
 #include "control/tracker.h"
 #include "model/clip.h"
+#include "sim/belt.h"
 #include "sim/compile.h"
 
 namespace charsim::control::internal {
@@ -55,14 +56,19 @@ struct RefStep {
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
   Eigen::Vector3d com_vel = Eigen::Vector3d::Zero();  // its velocity
+  // The acceleration of the frame the clip is tracked in against the world (a treadmill's belt
+  // speeding up: see sim/belt.h; zero otherwise). Every body feels its mass times it.
+  Eigen::Vector3d frame_accel = Eigen::Vector3d::Zero();
 };
 
 // Produces RefStep for control steps 0, 1, 2, ... in order (hinge3 branches continue from the
 // previous step, as the qpos targets must).
 class ReferenceStream {
  public:
-  // `for_id_law`: also the smoothed accelerations and held flags the id law uses.
-  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law = false);
+  // `for_id_law`: also the smoothed accelerations and held flags the id law uses. `belt` (may be
+  // null): the clip is tracked in its frame, whose acceleration each step carries (frame_accel).
+  ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law = false,
+                  const sim::Belt* belt = nullptr);
   // The reference at control step k; k must be the previous call's k or k + 1 (0 first).
   const RefStep& Next(long k);
 
@@ -74,6 +80,7 @@ class ReferenceStream {
   const mjModel* m_;
   double t0_, control_dt_, fd_h_;
   bool for_id_law_;
+  const sim::Belt* belt_;
   std::vector<double> qa_[2], va_[2], qc_;
   long last_k_ = -1;
   RefStep step_;

@@ -234,7 +234,7 @@ struct Search {
 }  // namespace
 
 SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
-                                  long n_steps, int control_every, const SearchHooks& hooks) {
+                                  long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt) {
   const auto wall_start = std::chrono::steady_clock::now();
   const mjModel* m = compiled.model();
   const SamplingConfig& sc = tc.sampling;
@@ -246,7 +246,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
 
   // The reference, computed in the order Track computes it (so the values are the same bits):
   // step 0 twice (the initial state, then the first control step), then 1, 2, ...
-  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc));
+  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc), belt);
   const RefStep initial = stream.Next(0);
   const long n_refs = s.n_control + s.lookahead_steps + 1;
   s.refs.reserve(n_refs);

@@ -34,6 +34,6 @@ struct SearchHooks {
 
 // Searches from the initial state over `n_steps` physics steps.
 SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& config,
-                                  double t0, long n_steps, int control_every, const SearchHooks& hooks);
+                                  double t0, long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt = nullptr);
 
 }  // namespace charsim::control::internal

@@ -307,7 +307,9 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
 
-  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsIdReference(tc));
+  // In a belt's frame that speeds up or slows down every body feels the frame's inertia.
+  const sim::Belt* frame_belt = tc.physics.treadmill_inertia && belt.found() ? &belt : nullptr;
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsIdReference(tc), frame_belt);
   internal::Controller controller(compiled, tc);
   // The mixed sampling base also runs the id law, in the windows whose best sample used it.
   std::unique_ptr<internal::Controller> controller_id;
@@ -318,7 +320,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   double search_s = 0;
   if (tc.tracker == TrackerKind::kSampling) {
     const auto tic = std::chrono::steady_clock::now();
-    sampling = internal::SearchCorrections(clip, compiled, tc, t0, n_steps, control_every, {nullptr, hooks.status, hooks.threads});
+    sampling = internal::SearchCorrections(clip, compiled, tc, t0, n_steps, control_every, {nullptr, hooks.status, hooks.threads}, frame_belt);
     search_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tic).count();
     controller.corrected_dofs = sampling->plan_dofs;
     if (controller_id) controller_id->corrected_dofs = sampling->plan_dofs;
@@ -403,6 +405,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     if (on_frame) on_frame(t0 + t, m, d);
   };
 
+  double frame_accel_max = 0;  // m/s², the belt frame's inertia (see frame_belt)
   for (long i = 0; i < n_steps; ++i) {
     const double t = i * dt;
     while (next_record < n_out && next_record * out_dt <= t + 0.5 * dt) {
@@ -415,6 +418,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     if (i % control_every == 0) {
       const long k = i / control_every;
       ref = &reference.Next(k);
+      frame_accel_max = std::max(frame_accel_max, ref->frame_accel.norm());
       if (sampling) sampling->plan.At(k, correction.data());
       internal::Controller& law = controller_id && sampling->plan.IdAt(k) ? *controller_id : controller;
       law.Apply(d, *ref, sampling ? correction.data() : nullptr, &stats);
@@ -517,6 +521,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["support_boxes"] = compiled.num_support_boxes();
   r["treadmill_s"] = belt.moving_s;
   r["treadmill_speed_m_s"] = belt.speed_m_s;
+  r["treadmill_inertia_m_s2"] = frame_accel_max;
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;

@@ -54,6 +54,14 @@ Eigen::Vector2d Belt::At(double t) const {
   return (1 - a) * shift[i] + a * shift[i + 1];
 }
 
+Eigen::Vector2d Belt::Acceleration(double t) const {
+  const double end = frame_time * static_cast<double>(shift.size() > 0 ? shift.size() - 1 : 0);
+  if (shift.size() < 3 || end <= 0) return Eigen::Vector2d::Zero();
+  const double h = std::min(kBeltAccelStep, 0.5 * end);
+  const double tc = std::clamp(t, h, end - h);
+  return (At(tc + h) - 2 * At(tc) + At(tc - h)) / (h * h);
+}
+
 Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
   if (motion.num_frames() < 3) return {};
   const MotionSamples ms = SampleMotion(c, motion);

@@ -28,6 +28,7 @@ namespace charsim::sim {
 // 0.2 m/s over 9-10 s, then speeds up to 1 m/s). Deliberate slides (a dance's glide) last less than
 // kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most.
 inline constexpr double kBeltMinSpeed = 0.5, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
+inline constexpr double kBeltAccelStep = 0.05;
 inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0, kBeltSameWay = 0.9, kBeltHoldSpeed = 0.15;
 
 struct Belt {
@@ -42,6 +43,10 @@ struct Belt {
   bool found() const { return !shift.empty(); }
   // The shift at time t (s): linear between frames, clamped to the motion.
   Eigen::Vector2d At(double t) const;
+  // The belt's frame's acceleration against the world at time t (m/s², horizontal): the shift's
+  // second difference over +-kBeltAccelStep s (taken inside the motion near its ends). A body
+  // tracked in that frame feels m x it, as it feels gravity (zero where the belt's speed is steady).
+  Eigen::Vector2d Acceleration(double t) const;
 };
 
 // The belt under `motion`'s feet, from the contacts of the foot and toe geoms of `c` (its

@@ -322,6 +322,7 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   const std::string treadmill = ReadString(n["treadmill"], f, "sim.treadmill");
   if (treadmill != "auto" && treadmill != "off") throw InputError(f, LineOf(n["treadmill"]), "expected sim.treadmill auto or off, got '" + treadmill + "'");
   p.treadmill = treadmill == "auto";
+  p.treadmill_inertia = ReadBool(n["treadmill_inertia"], f, "sim.treadmill_inertia");
   const std::string floor = ReadString(n["floor"], f, "sim.floor");
   if (floor != "auto" && floor != "stance" && floor != "lowest") {
     throw InputError(f, LineOf(n["floor"]), "expected sim.floor auto, stance or lowest, got '" + floor + "'");

@@ -49,6 +49,9 @@ struct PhysicsOptions {
   // A treadmill under the frames (sim.treadmill auto; see belt.h): the tracker follows the clip in
   // the belt's frame and writes its output back on the belt; off: the frames as they are.
   bool treadmill = true;
+  // In the belt's frame, a belt that speeds up or slows down is felt as a force m x a on every
+  // body (the frame's inertia: the belt pulls the feet, nothing pushes the body; sim.treadmill_inertia).
+  bool treadmill_inertia = true;
   // Where the frames' floor is (sim.floor): true: the height the feet stand at (FloorFromStances);
   // false: the lowest point any frame reaches. sim.floor auto: stance for the sampling tracker
   // (the body stands on its own feet), lowest for the others (their root may be held at the

@@ -392,6 +392,52 @@ TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   EXPECT_LT(coarse, 1.5 * fine) << "120 Hz: " << fine << " rad/s per step, 30 Hz: " << coarse;
 }
 
+TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
+  // In a belt's frame that accelerates at a (a belt speeding up), a body in the air gains a x t of
+  // velocity on top of gravity's, whatever its joints do: the controller's torques are internal
+  // and cannot move its centre of mass. Without the belt it gains gravity's alone.
+  const model::Clip clip = model::ReadMotionFile("configs/motions/wave.yaml");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "sim.ground=false");
+  const TrackConfig tc = ReadTrackConfig(config);
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  const mjModel* m = compiled.model();
+  const Eigen::Vector2d a(1.5, -0.5);
+  sim::Belt belt;
+  belt.frame_time = 1.0 / 60;
+  for (int k = 0; k <= 120; ++k) belt.shift.push_back(0.5 * a * std::pow(k / 60.0, 2));
+  belt.moving.assign(belt.shift.size(), 1);
+  auto com_velocity_gain = [&](const sim::Belt* b) {
+    const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
+    internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, b);
+    internal::Controller controller(compiled, tc);
+    sim::MjDataPtr data(mj_makeData(m));
+    mjData* d = data.get();
+    internal::InitialState(m, stream.Next(0), d);
+    auto com_vel = [&] {
+      mj_forward(m, d);
+      mj_subtreeVel(m, d);
+      return Eigen::Vector3d(d->subtree_linvel);
+    };
+    const Eigen::Vector3d v0 = com_vel();
+    const long steps = 300 * control_every;  // 0.5 s
+    for (long i = 0; i < steps; ++i) {
+      mj_step1(m, d);
+      if (i % control_every == 0) {
+        const internal::RefStep& ref = stream.Next(i / control_every);
+        if (b) EXPECT_NEAR((ref.frame_accel - Eigen::Vector3d(a.x(), a.y(), 0)).norm(), 0.0, 1e-9) << i;
+        controller.Apply(d, ref, nullptr, nullptr);
+      }
+      mj_step2(m, d);
+    }
+    return Eigen::Vector3d((com_vel() - v0) / (steps * m->opt.timestep));
+  };
+  const Eigen::Vector3d still = com_velocity_gain(nullptr), moving = com_velocity_gain(&belt);
+  EXPECT_NEAR(still.head<2>().norm(), 0.0, 0.01) << still.transpose();
+  EXPECT_NEAR(still.z(), -9.81, 0.01);
+  EXPECT_NEAR((moving - Eigen::Vector3d(a.x(), a.y(), -9.81)).norm(), 0.0, 0.01) << moving.transpose();
+}
+
 TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
   // The first frame of a walk glided at 1.3 m/s along x for 0.5 s: every geom moves at 1.3 m/s
   // after the first geometry refresh (0 there); held in place: 0 throughout.

@@ -2,6 +2,7 @@
 // determinism, the report's keys.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <functional>
 #include <sstream>
 
@@ -128,6 +129,7 @@ TEST(Track, AClipOnATreadmillIsTrackedInTheBeltsFrameAndWrittenBackOnIt) {
   EXPECT_TRUE(belt.report["success"].get<bool>()) << belt.report.dump(2);
   EXPECT_GT(belt.report["treadmill_s"].get<double>(), 4.0);
   EXPECT_NEAR(belt.report["treadmill_speed_m_s"].get<double>(), 1.2, 0.05);
+  EXPECT_LT(belt.report["treadmill_inertia_m_s2"].get<double>(), 0.01);  // a steady belt
   EXPECT_LT(belt.report["mpjpe_m"].get<double>(), 0.05);
   ASSERT_EQ(belt.motion.num_frames(), clip.motion.num_frames());
   // The output is back on the belt: its root where the input's is, within a few cm, every frame.
@@ -142,6 +144,28 @@ TEST(Track, AClipOnATreadmillIsTrackedInTheBeltsFrameAndWrittenBackOnIt) {
   EXPECT_EQ(dragged.report["treadmill_s"].get<double>(), 0.0);
   EXPECT_TRUE(dragged.report["fell"].get<bool>());
   EXPECT_GT(dragged.report["mpjpe_m"].get<double>(), 3 * belt.report["mpjpe_m"].get<double>()) << dragged.report.dump(2);
+}
+
+TEST(Track, ABeltSpeedingUpIsFeltInItsFrame) {
+  // Standing on a belt that speeds up from 1.2 to 2.0 m/s over 1.5 s: in the belt's frame every
+  // body feels the frame's 0.53 m/s² (the report's treadmill_inertia_m_s2), and the character
+  // stands through it; with sim.treadmill_inertia false the frame is taken as inertial.
+  auto travel = [](int k) {
+    const double t = k / 60.0, r = std::clamp(t - 2.0, 0.0, 1.5);
+    return Eigen::Vector3d(-(1.2 * t + 0.8 / 1.5 * 0.5 * r * r + 0.8 * std::max(0.0, t - 3.5)), 0, 0);
+  };
+  const model::Clip clip = MovedStand(360, travel);
+  const TrackResult felt = Track(clip, DefaultConfig());
+  EXPECT_NEAR(felt.report["treadmill_inertia_m_s2"].get<double>(), 0.8 / 1.5, 0.02) << felt.report.dump(2);
+  EXPECT_TRUE(felt.report["success"].get<bool>()) << felt.report.dump(2);
+  EXPECT_EQ(felt.report["assist_impulse_Ns"].get<double>(), 0.0);
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "sim.treadmill_inertia=false");
+  const TrackResult ignored = Track(clip, config);
+  EXPECT_EQ(ignored.report["treadmill_inertia_m_s2"].get<double>(), 0.0);
+  EXPECT_GT(ignored.report["treadmill_s"].get<double>(), 5.0);
+  // The same frames, tracked apart only by the frame's inertia.
+  EXPECT_NE(felt.report["mpjpe_m"].get<double>(), ignored.report["mpjpe_m"].get<double>());
 }
 
 TEST(Track, PlainPdAtTheSameGainsIsTracked) {

@@ -91,6 +91,30 @@ TEST(Belt, ABeltSpeedingUpIsFollowedFromItsSlowStart) {
   EXPECT_NEAR((RootXY(c, on_belt.motion, 165) - RootXY(c, on_belt.motion, 105)).norm(), 0.25, 1e-6);
 }
 
+TEST(Belt, ItsFramesAccelerationIsTheBeltsChangeOfSpeed) {
+  // 1.2 m/s along -x for 2 s, speeding up to 2.0 m/s over 1.5 s, then 2.0 m/s to 6 s. Off the
+  // belt the body is in a frame that accelerates at the belt's rate (along +x: the shift grows
+  // against the belt), 0.53 m/s² in the ramp, and not at all where the speed is steady.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  auto travel = [](double t) {
+    const double r = std::clamp(t - 2.0, 0.0, 1.5);
+    return Eigen::Vector3d(-(1.2 * t + 0.8 / 1.5 * 0.5 * r * r + 0.8 * std::max(0.0, t - 3.5)), 0, 0);
+  };
+  const Belt belt = InferBelt(c, MovedStand(c, 6.0, travel).motion);
+  ASSERT_TRUE(belt.found());
+  const double rate = 0.8 / 1.5;
+  EXPECT_NEAR(belt.Acceleration(2.75).x(), rate, 0.02 * rate);
+  EXPECT_NEAR(belt.Acceleration(2.75).y(), 0.0, 1e-6);
+  for (double t : {0.0, 1.0, 1.6, 4.0, 5.0, 6.0, 7.0}) EXPECT_NEAR(belt.Acceleration(t).norm(), 0.0, 1e-6) << t;
+  // Summed over the clip, the frame's acceleration is the belt's change of speed.
+  double dv = 0;
+  for (double t = 0.005; t < 6.0; t += 0.01) dv += 0.01 * belt.Acceleration(t).x();
+  EXPECT_NEAR(dv, 0.8, 0.01);
+  // No belt, no acceleration.
+  EXPECT_EQ(Belt{}.Acceleration(1.0).norm(), 0.0);
+}
+
 TEST(Belt, ARaisedBeltIsASupportUnderTheFeetsContacts) {
   // Hopping in place on a belt 0.2 m above the floor that runs at 1.2 m/s, after 1 s on the
   // floor: 0.12 s stances, 0.38 s flights. Off the belt the stances are too short to be still for
