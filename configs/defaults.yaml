@@ -78,6 +78,10 @@ control:
     max_force: 1500          # N, cap of the virtual force
     max_torque: 300          # N·m, cap of the virtual torque
     trunk: true              # the torque holds the trunk's (chest's) world orientation, not the pelvis's
+    com_accel: 0             # fraction of the reference centre of mass's acceleration fed forward as
+                             #   mass x acceleration beside the weight (a run's push-off, a landing); 0: the
+                             #   weight alone. 1 (with max_force 2500) tracked the grid's clips closer but
+                             #   cost the CMU walk lost-pose backtracks and half its speed: see the README
   balance:                   # foot placement: in single support the swing hip turns so that the swing
     enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
                              #   auto: on for the sampling tracker and id, off for pd and spd; the id

@@ -44,6 +44,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   step_.body_quat.resize(4 * m_->nbody);
   for (auto& g : grid_q_) g.resize(m_->nq);
   for (auto& g : grid_v_) g.resize(m_->nv);
+  com_q_.resize(m_->nq);
   if (!for_id_law_) return;
   step_.geom_held.assign(m_->ngeom, 0);
   step_.a_smooth.resize(m_->nv);
@@ -135,6 +136,21 @@ void ReferenceStream::Sample(double t, bool first) {
   }
 }
 
+Vector3d ReferenceStream::ComAt(double t) {
+  clip_.Sample(t0_ + t, &grid_posture_);
+  compiled_.PostureToQpos(grid_posture_, step_.q.data(), com_q_.data());
+  mjData* rd = ref_data_.get();
+  std::copy(com_q_.begin(), com_q_.end(), rd->qpos);
+  mj_kinematics(m_, rd);
+  Vector3d com = Vector3d::Zero();
+  double mass = 0;
+  for (int b = 1; b < m_->nbody; ++b) {
+    com += m_->body_mass[b] * Vector3d(rd->xipos + 3 * b);
+    mass += m_->body_mass[b];
+  }
+  return mass > 0 ? Vector3d(com / mass) : com;
+}
+
 const RefStep& ReferenceStream::Next(long k) {
   Sample(k * control_dt_, last_k_ < 0);
   last_k_ = k;
@@ -160,6 +176,11 @@ const RefStep& ReferenceStream::Next(long k) {
     mj_comVel(m_, rd);
     mj_subtreeVel(m_, rd);
     step_.com_vel = Vector3d(rd->subtree_linvel);
+    // (ref_data_ is done with the current state: ComAt may overwrite it.)
+    const double end = clip_.duration() - t0_, t = k * control_dt_;
+    const double h = end > 2 * kComAccelStep ? kComAccelStep : std::max(0.25 * end, 1e-3);
+    const double tc = end > 2 * h ? std::clamp(t, h, end - h) : 0.5 * end;
+    step_.com_accel = (ComAt(tc + h) - 2 * ComAt(tc) + ComAt(tc - h)) / (h * h);
   }
   return step_;
 }
@@ -488,7 +509,8 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
   const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // root frame
   const Vector3d w(d->qvel + 3), w_ref(ref.v.data() + 3);                     // root frame
-  Vector3d force = Vector3d(0, 0, sc.weight_fraction * body_mass_ * -m->opt.gravity[2]) +
+  // In a belt's frame its inertia (frame_accel) moves the body too: the ground does the rest.
+  Vector3d force = Vector3d(0, 0, sc.weight_fraction * body_mass_ * -m->opt.gravity[2]) + sc.com_accel * body_mass_ * (ref.com_accel - ref.frame_accel) +
                    mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
   force = ClampNorm(force, sc.max_force);
   Vector3d torque;

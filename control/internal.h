@@ -27,6 +27,7 @@ inline constexpr double kStanceSpeed = 0.5;
 // The reference's geometry (contacts it keeps, the fall test, the sampling cost) is refreshed
 // every this many control steps (75 Hz at 600 Hz control).
 inline constexpr int kGeometryEvery = 8;
+inline constexpr double kComAccelStep = 0.05;  // s
 
 inline constexpr double kHeldWindow = 0.25;    // s
 // A held foot whose reference sole is tilted less than this (rad) is asked to lie flat.
@@ -56,6 +57,8 @@ struct RefStep {
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
   Eigen::Vector3d com_vel = Eigen::Vector3d::Zero();  // its velocity
+  // Its acceleration: the second difference over +-kComAccelStep s (inside the clip near its ends).
+  Eigen::Vector3d com_accel = Eigen::Vector3d::Zero();
   // The acceleration of the frame the clip is tracked in against the world (a treadmill's belt
   // speeding up: see sim/belt.h; zero otherwise). Every body feels its mass times it.
   Eigen::Vector3d frame_accel = Eigen::Vector3d::Zero();
@@ -92,6 +95,8 @@ class ReferenceStream {
   std::vector<double> geom_xy_;                 // geom centres at the last refresh (2 ngeom)
   long geom_k_ = -1;                            // the last refresh's control step
   void HeldFlags(long refresh);
+  Eigen::Vector3d ComAt(double t);  // the reference's centre of mass at t (s from t0), by ref_data_
+  std::vector<double> com_q_;
 };
 
 // Whether the controller law is inverse dynamics (control.tracker id, or sampling with base id).

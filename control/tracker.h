@@ -60,6 +60,9 @@ struct SupportConfig {
   double kp_rotation = 2000, kd_rotation = 200;     // N·m/rad, N·m·s/rad at 70 kg
   double max_force = 1500, max_torque = 300;        // N, N·m
   bool trunk = true;  // hold the trunk's (chest's) world orientation instead of the pelvis's
+  // Fraction of the reference centre of mass's acceleration (a push-off, a landing) that the
+  // force feeds forward as mass x acceleration, beside the weight; 0: the weight alone.
+  double com_accel = 0;
 };
 
 // Foot placement (`control.balance`): in single support, the swing hip's target turns so that the

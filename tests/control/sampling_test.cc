@@ -438,6 +438,43 @@ TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   EXPECT_NEAR((moving - Eigen::Vector3d(a.x(), a.y(), -9.81)).norm(), 0.0, 0.01) << moving.transpose();
 }
 
+TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
+  // The standing posture moved along a parabola (0.8 m/s² forward, 1.5 m/s² up) at 60 Hz: the
+  // stream's com_accel (control.support.com_accel feeds it forward) is that acceleration at every
+  // refresh, the clip's ends included (the difference is taken inside the clip there); standing
+  // still, zero.
+  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  const sim::CompiledModel c0 = CompileForTrack(clip, tc);
+  const Eigen::Vector3d a(0.8, 0, 1.5);
+  auto moved = [&](const Eigen::Vector3d& accel) {
+    model::Clip m = clip;
+    const model::Posture base = clip.motion.frames.front();
+    m.keyframes.reset();
+    m.motion.frame_time = 1.0 / 60;
+    m.motion.frames.clear();
+    for (int k = 0; k <= 120; ++k) {
+      model::Posture p = base;
+      p.root_position += c0.R_WF().transpose() * (0.5 * accel * std::pow(k / 60.0, 2)) / c0.scale();
+      m.motion.frames.push_back(p);
+    }
+    return m;
+  };
+  for (const Eigen::Vector3d& accel : {a, Eigen::Vector3d::Zero().eval()}) {
+    const model::Clip m = moved(accel);
+    const sim::CompiledModel compiled = CompileForTrack(m, tc);
+    internal::ReferenceStream stream(m, compiled, 0.0, 1.0 / 600);
+    int refreshes = 0;
+    for (long k = 0; k <= 1200; ++k) {
+      const internal::RefStep& ref = stream.Next(k);
+      if (k % internal::kGeometryEvery != 0) continue;
+      EXPECT_NEAR((ref.com_accel - accel).norm(), 0.0, 1e-6) << k << ": " << ref.com_accel.transpose();
+      ++refreshes;
+    }
+    EXPECT_EQ(refreshes, 1200 / internal::kGeometryEvery + 1);
+  }
+}
+
 TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
   // The first frame of a walk glided at 1.3 m/s along x for 0.5 s: every geom moves at 1.3 m/s
   // after the first geometry refresh (0 there); held in place: 0 throughout.
