@@ -1,6 +1,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "control/internal.h"
 #include "model/rotation.h"
@@ -15,6 +16,14 @@ namespace {
 Vector3d ClampNorm(const Vector3d& v, double max) {
   const double n = v.norm();
   return n > max ? Vector3d(v * (max / n)) : v;
+}
+
+// Where a centred difference of half-width h around t is taken inside [0, end]: around t where
+// the clip allows it, around the nearest time that does near its ends, and around the middle with
+// a quarter of the clip when it is shorter than 2h. Returns {time, half-width}.
+std::pair<double, double> CentredInside(double t, double end, double h) {
+  if (end > 2 * h) return {std::clamp(t, h, end - h), h};
+  return {0.5 * end, std::max(0.25 * end, 1e-3)};
 }
 
 }  // namespace
@@ -120,10 +129,7 @@ void ReferenceStream::Sample(double t, bool first) {
   if (for_id_law_) {
     // The difference stays inside [t0, end] (a skipped T-pose frame lies before t0): near the
     // ends it is taken around the nearest time that allows it.
-    const double h = kAccelWindow;
-    const double end = clip_.duration() - t0_;
-    const double tc = end > 2 * h ? std::clamp(t, h, end - h) : 0.5 * end;
-    const double hh = end > 2 * h ? h : std::max(0.25 * end, 1e-3);
+    const auto [tc, hh] = CentredInside(t, clip_.duration() - t0_, kAccelWindow);
     clip_.Sample(t0_ + tc, &grid_posture_);
     compiled_.PostureToQpos(grid_posture_, step_.q.data(), qc_.data());
     for (int i = 0; i < 2; ++i) {
@@ -142,13 +148,8 @@ Vector3d ReferenceStream::ComAt(double t) {
   mjData* rd = ref_data_.get();
   std::copy(com_q_.begin(), com_q_.end(), rd->qpos);
   mj_kinematics(m_, rd);
-  Vector3d com = Vector3d::Zero();
-  double mass = 0;
-  for (int b = 1; b < m_->nbody; ++b) {
-    com += m_->body_mass[b] * Vector3d(rd->xipos + 3 * b);
-    mass += m_->body_mass[b];
-  }
-  return mass > 0 ? Vector3d(com / mass) : com;
+  mj_comPos(m_, rd);
+  return Vector3d(rd->subtree_com);  // as step_.com
 }
 
 const RefStep& ReferenceStream::Next(long k) {
@@ -177,9 +178,7 @@ const RefStep& ReferenceStream::Next(long k) {
     mj_subtreeVel(m_, rd);
     step_.com_vel = Vector3d(rd->subtree_linvel);
     // (ref_data_ is done with the current state: ComAt may overwrite it.)
-    const double end = clip_.duration() - t0_, t = k * control_dt_;
-    const double h = end > 2 * kComAccelStep ? kComAccelStep : std::max(0.25 * end, 1e-3);
-    const double tc = end > 2 * h ? std::clamp(t, h, end - h) : 0.5 * end;
+    const auto [tc, h] = CentredInside(k * control_dt_, clip_.duration() - t0_, kComAccelStep);
     step_.com_accel = (ComAt(tc + h) - 2 * ComAt(tc) + ComAt(tc - h)) / (h * h);
   }
   return step_;
