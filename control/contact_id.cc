@@ -221,7 +221,7 @@ int ContactId::Solve(const mjData* d, const Eigen::VectorXd& a_des, const std::v
   mj_fullM(m, dense_M_.data(), d->qM);
   for (int i = 0; i < nv; ++i) {
     for (int j = 0; j < nv; ++j) M_(i, j) = dense_M_[static_cast<size_t>(i) * nv + j];
-    c_[i] = d->qfrc_bias[i] - d->qfrc_passive[i];
+    c_[i] = d->qfrc_bias[i] - d->qfrc_passive[i] - (qfrc_field ? qfrc_field[i] : 0.0);
   }
   Jp_.resize(3 * nc, nv);
   Eigen::MatrixXd Q(nv, nl);  // generalized force per unit of each pyramid edge

@@ -56,6 +56,9 @@ class ContactId {
   std::vector<BodyTask> tasks;
   // The reference's body poses (3 nbody, 4 nbody), velocity and acceleration (nv) for the tasks.
   const double *ref_xpos = nullptr, *ref_xquat = nullptr, *ref_v = nullptr, *ref_a = nullptr;
+  // A generalized force (nv) the bodies feel beside gravity and the contacts: a belt frame's
+  // inertia (xfrc_applied). Null: none.
+  const double* qfrc_field = nullptr;
   // `held[g]`: contacts of body geom g with `ground_geom` carry force (the reference keeps them).
   // a_des: desired qacc (nv). Fills tau (nv; root rows are the residual external force the
   // solution would have needed, for diagnostics) and returns the number of force-carrying

@@ -294,6 +294,7 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   qdd_.resize(nv);
   tau_.resize(nv);
   tau_ff_ = Eigen::VectorXd::Zero(nv);
+  qfrc_frame_ = Eigen::VectorXd::Zero(nv);
   if (tc.feedforward) ff_data_.reset(mj_makeData(m));
   spd_M_.resize(m->nM);
   spd_LD_.resize(m->nM);
@@ -553,8 +554,13 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
   const double* v_ref = ref.v.data();
   // The tracked frame's inertia (a treadmill's belt speeding up): each body's mass times the
   // frame's acceleration, at its centre of mass (MuJoCo applies xfrc_applied there).
+  // The stable PD's and the id law's equations of motion take it too, as the generalized force
+  // MuJoCo makes of it (qfrc_frame_), so that their predicted accelerations are the step's.
+  const bool frame_moves = !ref.frame_accel.isZero(0);
+  if (frame_moves) qfrc_frame_.setZero();
   for (int b = 1; b < m->nbody; ++b) {
     for (int k = 0; k < 3; ++k) d->xfrc_applied[6 * b + k] = m->body_mass[b] * ref.frame_accel[k];
+    if (frame_moves) mj_applyFT(m, d, d->xfrc_applied + 6 * b, d->xfrc_applied + 6 * b + 3, d->xipos + 3 * b, b, qfrc_frame_.data());
   }
   // Position error e = q (-) q_ref per DoF, in the joint's tangent space.
   for (int dof = 0; dof < nv; ++dof) {
@@ -629,6 +635,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
     for (const Sole& sole : soles_) {
       if (ground_geom_ >= 0 && ref.geom_held[sole.geom] && sim::GeomLowestPoint(m, d, sole.geom) < kSoleReach) id_->soles.push_back({sole.geom, sole.axis});
     }
+    id_->qfrc_field = frame_moves ? qfrc_frame_.data() : nullptr;
     id_->Solve(d, a_des_, ref.geom_held, ground_geom_, body_mass_, &tau_);
     for (int dof = 0; dof < nv; ++dof) tau_[dof] += tau_ff_[dof];
   } else if (config_.tracker == TrackerKind::kPd) {
@@ -660,6 +667,7 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
       const double pe = perr_[dof] + dt * d->qvel[dof];
       b_[dof] = -kp_[dof] * pe - kd_[dof] * (d->qvel[dof] - v_ref[dof]) - damping_[dof] * d->qvel[dof] - d->qfrc_bias[dof] + d->qfrc_passive[dof] +
                 tau_ff_[dof];
+      if (frame_moves) b_[dof] += qfrc_frame_[dof];
     }
     // Contact-aware: contacts that the reference keeps too are taken as holding (a penalty
     // mu J^T J on the contact points' acceleration), so a stance foot is not predicted to spin

@@ -177,6 +177,8 @@ class Controller {
   void Apply(mjData* d, const RefStep& ref, const double* correction, ControlStats* stats);
   // Position error of the last Apply (nv; tangent space; root rows zero unless assisted or id).
   const Eigen::VectorXd& position_error() const { return perr_; }
+  // The stable PD's predicted qacc of the last Apply (nv; the stable PD laws only).
+  const Eigen::VectorXd& predicted_acceleration() const { return qdd_; }
   // The root force of the last Apply (world, N), zero when unassisted.
   const Eigen::Vector3d& root_force() const { return force_w_; }
   const Eigen::VectorXd& strength() const { return strength_; }
@@ -190,6 +192,7 @@ class Controller {
   std::vector<int> act_dof_, dof_qpos_;
   std::vector<bool> dof_ball_;
   Eigen::VectorXd perr_, b_, qdd_, tau_, tau_ff_;
+  Eigen::VectorXd qfrc_frame_;  // the generalized force of the frame's inertia (xfrc_applied), nv
   sim::MjDataPtr ff_data_;
   std::vector<mjtNum> spd_M_, spd_LD_, spd_LDiagInv_, spd_LDiagSqrtInv_;
   double contact_penalty_;

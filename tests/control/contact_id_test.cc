@@ -119,34 +119,51 @@ TEST(ContactId, StandingTorquesHoldTheBodyWithTheGroundCarryingItsWeight) {
   mj_step1(m, d);
   const internal::RefStep& ref = stream.Next(k);
   Eigen::VectorXd a_des = Eigen::VectorXd::Zero(m->nv);
-  internal::ContactId id(m, tc.id);
   double mass = 0;
   for (int b = 1; b < m->nbody; ++b) mass += m->body_mass[b];
-  Eigen::VectorXd tau(m->nv);
-  const int ground = mj_name2id(m, mjOBJ_GEOM, "ground");
-  const int nc = id.Solve(d, a_des, ref.geom_held, ground, mass, &tau);
-  ASSERT_GE(nc, 4) << "both feet should be on the ground";
-  // The planned ground force carries the weight (the plan keeps the body still).
   const double weight = mass * -m->opt.gravity[2];
-  // Root rows of tau: the external force the plan would still need, nearly none.
-  for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(tau[i]), 0.01 * weight) << i;
-  EXPECT_LT(id.qacc().cwiseAbs().maxCoeff(), 0.05);
-  // MuJoCo, given those torques, keeps the body still too.
-  sim::MjDataPtr probe(mj_makeData(m));
-  mj_copyData(probe.get(), m, d);
-  for (size_t j = 0; j < compiled.joints().size(); ++j) {
-    const sim::JointDofs& jd = compiled.joints()[j];
-    for (int c = 0; c < jd.count; ++c) probe->ctrl[jd.actuator_adr + c] = tau[jd.dof_adr + c];
+  const int ground = mj_name2id(m, mjOBJ_GEOM, "ground");
+  // Standing still in the world, and in a frame accelerating at `a` (a belt speeding up: every
+  // body feels m a at its centre of mass, qfrc_field), where friction must hold the body.
+  for (const Eigen::Vector3d a : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1.0, -0.5, 0)}) {
+    SCOPED_TRACE(a.transpose());
+    sim::MjDataPtr probe(mj_makeData(m));
+    mj_copyData(probe.get(), m, d);
+    Eigen::VectorXd field = Eigen::VectorXd::Zero(m->nv);
+    for (int b = 1; b < m->nbody; ++b) {
+      for (int i = 0; i < 3; ++i) probe->xfrc_applied[6 * b + i] = m->body_mass[b] * a[i];
+      mj_applyFT(m, probe.get(), probe->xfrc_applied + 6 * b, probe->xfrc_applied + 6 * b + 3, probe->xipos + 3 * b, b, field.data());
+    }
+    internal::ContactId id(m, tc.id);
+    id.qfrc_field = field.data();
+    Eigen::VectorXd tau(m->nv);
+    const int nc = id.Solve(d, a_des, ref.geom_held, ground, mass, &tau);
+    ASSERT_GE(nc, 4) << "both feet should be on the ground";
+    // Root rows of tau: the external force the plan would still need, nearly none.
+    for (int i = 0; i < 3; ++i) EXPECT_LT(std::abs(tau[i]), 0.01 * weight) << i;
+    EXPECT_LT(id.qacc().cwiseAbs().maxCoeff(), 0.05);
+    // MuJoCo, given those torques (and the frame's inertia), keeps the body still too: the ground
+    // carries the weight and pushes back the inertia, -m a. (With the frame, MuJoCo's contacts
+    // share the friction among the sole's points otherwise than the plan: a foot turns at up to
+    // 23 rad/s² at first. The root stays: a plan blind to the field leaves it 1.25 m/s².)
+    for (size_t j = 0; j < compiled.joints().size(); ++j) {
+      const sim::JointDofs& jd = compiled.joints()[j];
+      for (int c = 0; c < jd.count; ++c) probe->ctrl[jd.actuator_adr + c] = tau[jd.dof_adr + c];
+    }
+    mj_forward(m, probe.get());
+    if (a.isZero()) EXPECT_LT(Eigen::Map<const Eigen::VectorXd>(probe->qacc, m->nv).cwiseAbs().maxCoeff(), 0.5);
+    EXPECT_LT(Eigen::Map<const Eigen::Vector3d>(probe->qacc).norm(), 0.3);
+    Eigen::Vector3d ground_force = Eigen::Vector3d::Zero();
+    for (int c = 0; c < probe->ncon; ++c) {
+      const mjContact& con = probe->contact[c];
+      mjtNum f[6];
+      mj_contactForce(m, probe.get(), c, f);
+      const double s = con.geom1 == ground ? 1.0 : -1.0;  // on the body
+      for (int r = 0; r < 3; ++r) ground_force += s * f[r] * Eigen::Vector3d(con.frame[3 * r], con.frame[3 * r + 1], con.frame[3 * r + 2]);
+    }
+    EXPECT_NEAR(ground_force.z(), weight, 0.03 * weight);
+    EXPECT_LT((ground_force.head<2>() + mass * a.head<2>()).norm(), 0.03 * weight) << ground_force.transpose();
   }
-  mj_forward(m, probe.get());
-  EXPECT_LT(Eigen::Map<const Eigen::VectorXd>(probe->qacc, m->nv).cwiseAbs().maxCoeff(), 0.5);
-  double fz = 0;
-  for (int c = 0; c < probe->ncon; ++c) {
-    mjtNum f[6];
-    mj_contactForce(m, probe.get(), c, f);
-    fz += f[0] * std::abs(probe->contact[c].frame[2]);
-  }
-  EXPECT_NEAR(fz, weight, 0.03 * weight);
 }
 
 TEST(ContactId, IdTrackerFollowsEmbeddedMotionsWithNoExternalForce) {

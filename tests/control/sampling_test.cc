@@ -438,6 +438,48 @@ TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   EXPECT_NEAR((moving - Eigen::Vector3d(a.x(), a.y(), -9.81)).norm(), 0.0, 0.01) << moving.transpose();
 }
 
+TEST(Sampling, TheStablePdPredictsTheStepInAnAcceleratingFrame) {
+  // Stable PD solves for the acceleration its torques will produce; in a belt's frame that
+  // accelerates, the frame's inertia is one of the forces it must count. The walk in the air (no
+  // contacts, no joint at a limit, no torque at its strength): the prediction is MuJoCo's step's
+  // qacc, the root's rows included. Without the frame's force it was off by |a| = 1.58 m/s².
+  const model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "sim.ground=false");
+  SetConfigValue(config, "sim.damping=controller");
+  const TrackConfig tc = ReadTrackConfig(config);
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  const mjModel* m = compiled.model();
+  const Eigen::Vector2d a(1.5, -0.5);
+  sim::Belt belt;
+  belt.frame_time = 1.0 / 60;
+  for (int k = 0; k <= 120; ++k) belt.shift.push_back(0.5 * a * std::pow(k / 60.0, 2));
+  belt.moving.assign(belt.shift.size(), 1);
+  const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
+  internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, &belt);
+  internal::Controller controller(compiled, tc);
+  sim::MjDataPtr data(mj_makeData(m));
+  mjData* d = data.get();
+  internal::InitialState(m, stream.Next(0), d);
+  int compared = 0;
+  double worst = 0, root_worst = 0;
+  for (long i = 0; i < 300L * control_every; ++i) {
+    mj_step1(m, d);
+    internal::ControlStats stats;
+    const bool control = i % control_every == 0;
+    if (control) controller.Apply(d, stream.Next(i / control_every), nullptr, &stats);
+    mj_step2(m, d);
+    if (!control || stats.saturated > 0 || d->nefc > 0) continue;  // nothing at its strength or limit
+    ++compared;
+    const Eigen::VectorXd& predicted = controller.predicted_acceleration();
+    for (int k = 0; k < m->nv; ++k) worst = std::max(worst, std::abs(predicted[k] - d->qacc[k]) / (1 + std::abs(d->qacc[k])));
+    root_worst = std::max(root_worst, (predicted.head<2>() - Eigen::Map<const Eigen::Vector2d>(d->qacc)).norm());
+  }
+  EXPECT_GT(compared, 150);
+  EXPECT_LT(worst, 1e-6);
+  EXPECT_LT(root_worst, 1e-6);
+}
+
 TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
   // The standing posture moved along a parabola (0.8 m/s² forward, 1.5 m/s² up) at 60 Hz: the
   // stream's com_accel (control.support.com_accel feeds it forward) is that acceleration at every
