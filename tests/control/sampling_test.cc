@@ -11,6 +11,7 @@
 #include "model/config.h"
 #include "model/error.h"
 #include "model/keyframe_io.h"
+#include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
 namespace charsim::control {
@@ -403,10 +404,7 @@ TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   const sim::CompiledModel compiled = CompileForTrack(clip, tc);
   const mjModel* m = compiled.model();
   const Eigen::Vector2d a(1.5, -0.5);
-  sim::Belt belt;
-  belt.frame_time = 1.0 / 60;
-  for (int k = 0; k <= 120; ++k) belt.shift.push_back(0.5 * a * std::pow(k / 60.0, 2));
-  belt.moving.assign(belt.shift.size(), 1);
+  const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
   auto com_velocity_gain = [&](const sim::Belt* b) {
     const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
     internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, b);
@@ -451,10 +449,7 @@ TEST(Sampling, TheStablePdPredictsTheStepInAnAcceleratingFrame) {
   const sim::CompiledModel compiled = CompileForTrack(clip, tc);
   const mjModel* m = compiled.model();
   const Eigen::Vector2d a(1.5, -0.5);
-  sim::Belt belt;
-  belt.frame_time = 1.0 / 60;
-  for (int k = 0; k <= 120; ++k) belt.shift.push_back(0.5 * a * std::pow(k / 60.0, 2));
-  belt.moving.assign(belt.shift.size(), 1);
+  const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
   const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
   internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, &belt);
   internal::Controller controller(compiled, tc);
@@ -485,25 +480,10 @@ TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
   // stream's com_accel (control.support.com_accel feeds it forward) is that acceleration at every
   // refresh, the clip's ends included (the difference is taken inside the clip there); standing
   // still, zero.
-  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   const TrackConfig tc = ReadTrackConfig(DefaultConfig());
-  const sim::CompiledModel c0 = CompileForTrack(clip, tc);
   const Eigen::Vector3d a(0.8, 0, 1.5);
-  auto moved = [&](const Eigen::Vector3d& accel) {
-    model::Clip m = clip;
-    const model::Posture base = clip.motion.frames.front();
-    m.keyframes.reset();
-    m.motion.frame_time = 1.0 / 60;
-    m.motion.frames.clear();
-    for (int k = 0; k <= 120; ++k) {
-      model::Posture p = base;
-      p.root_position += c0.R_WF().transpose() * (0.5 * accel * std::pow(k / 60.0, 2)) / c0.scale();
-      m.motion.frames.push_back(p);
-    }
-    return m;
-  };
   for (const Eigen::Vector3d& accel : {a, Eigen::Vector3d::Zero().eval()}) {
-    const model::Clip m = moved(accel);
+    const model::Clip m = testing::MovedStand(2.0, [&](double t) { return Eigen::Vector3d(0.5 * accel * t * t); });
     const sim::CompiledModel compiled = CompileForTrack(m, tc);
     internal::ReferenceStream stream(m, compiled, 0.0, 1.0 / 600);
     int refreshes = 0;

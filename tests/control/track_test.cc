@@ -11,6 +11,7 @@
 #include "model/config.h"
 #include "model/error.h"
 #include "model/keyframe_io.h"
+#include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
 namespace charsim::control {
@@ -86,29 +87,14 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
 }
 
-// The standing posture as a 60 Hz frame clip of frames 0..last, frame k's root moved by
-// `world_offset(k)` (world m).
-model::Clip MovedStand(int last, const std::function<Eigen::Vector3d(int)>& world_offset) {
-  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
-  const sim::CompiledModel c = CompileForTrack(clip, ReadTrackConfig(DefaultConfig()));
-  const model::Posture base = clip.motion.frames.front();
-  clip.keyframes.reset();
-  clip.motion.frame_time = 1.0 / 60;
-  clip.motion.frames.clear();
-  for (int k = 0; k <= last; ++k) {
-    model::Posture p = base;
-    p.root_position += c.R_WF().transpose() * world_offset(k) / c.scale();
-    clip.motion.frames.push_back(p);
-  }
-  return clip;
-}
+using testing::MovedStand;
 
 TEST(Track, TheCharacterStandsOnTheSupportItsMotionStoodOn) {
   // The standing posture on a 0.2 m step for 1.5 s, then on the floor 0.6 m away: with the
   // inferred support the character stands on the step until the reference jumps away (a drift
   // fall at 1.5 s); on the floor alone it drops 0.2 m and its feet touch the floor while the
   // reference's are 0.2 m up, a fall at once.
-  const model::Clip clip = MovedStand(120, [](int k) { return k < 90 ? Eigen::Vector3d(0, 0, 0.2) : Eigen::Vector3d(0.6, 0, 0); });
+  const model::Clip clip = MovedStand(2.0, [](double t) { return t < 1.5 ? Eigen::Vector3d(0, 0, 0.2) : Eigen::Vector3d(0.6, 0, 0); });
   const TrackResult on_step = Track(clip, DefaultConfig());
   EXPECT_GT(on_step.report["support_cells"].get<int>(), 4);
   EXPECT_GT(on_step.report["fall_time_s"].get<double>(), 1.45) << on_step.report.dump(2);
@@ -123,7 +109,7 @@ TEST(Track, AClipOnATreadmillIsTrackedInTheBeltsFrameAndWrittenBackOnIt) {
   // The standing posture carried by a belt at 1.2 m/s for 5 s (the feet slide with it). Tracked
   // in the belt's frame the character simply stands, and its output slides with the belt as the
   // input does; with sim.treadmill off it must drag its feet over the floor after the reference.
-  const model::Clip clip = MovedStand(300, [](int k) { return Eigen::Vector3d(-1.2 * k / 60.0, 0, 0); });
+  const model::Clip clip = MovedStand(5.0, [](double t) { return Eigen::Vector3d(-1.2 * t, 0, 0); });
   const double scale = CompileForTrack(clip, ReadTrackConfig(DefaultConfig())).scale();
   const TrackResult belt = Track(clip, DefaultConfig());
   EXPECT_TRUE(belt.report["success"].get<bool>()) << belt.report.dump(2);
@@ -150,11 +136,7 @@ TEST(Track, ABeltSpeedingUpIsFeltInItsFrame) {
   // Standing on a belt that speeds up from 1.2 to 2.0 m/s over 1.5 s: in the belt's frame every
   // body feels the frame's 0.53 m/s² (the report's treadmill_inertia_m_s2), and the character
   // stands through it; with sim.treadmill_inertia false the frame is taken as inertial.
-  auto travel = [](int k) {
-    const double t = k / 60.0, r = std::clamp(t - 2.0, 0.0, 1.5);
-    return Eigen::Vector3d(-(1.2 * t + 0.8 / 1.5 * 0.5 * r * r + 0.8 * std::max(0.0, t - 3.5)), 0, 0);
-  };
-  const model::Clip clip = MovedStand(360, travel);
+  const model::Clip clip = MovedStand(6.0, testing::SpeedingBeltTravel);
   const TrackResult felt = Track(clip, DefaultConfig());
   EXPECT_NEAR(felt.report["treadmill_inertia_m_s2"].get<double>(), 0.8 / 1.5, 0.02) << felt.report.dump(2);
   EXPECT_TRUE(felt.report["success"].get<bool>()) << felt.report.dump(2);

@@ -12,6 +12,7 @@
 #include "model/keyframe_io.h"
 #include "sim/belt.h"
 #include "sim/compile.h"
+#include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
 namespace charsim::sim {
@@ -23,21 +24,7 @@ PhysicsOptions Physics() { return ReadPhysicsOptions(DefaultConfig()["sim"]); }
 // The root's world horizontal position in frame k.
 Eigen::Vector2d RootXY(const CompiledModel& c, const model::Motion& m, int k) { return c.ToWorld(m.frames[k].root_position).head<2>(); }
 
-// The standing posture at 60 Hz for `seconds`, its root moved by `world_offset(t)` (m): the
-// feet carried over the floor with it.
-model::Clip MovedStand(const CompiledModel& c, double seconds, const std::function<Eigen::Vector3d(double)>& world_offset) {
-  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
-  const model::Posture base = clip.motion.frames.front();
-  clip.keyframes.reset();
-  clip.motion.frame_time = 1.0 / 60;
-  clip.motion.frames.clear();
-  for (int k = 0; k <= static_cast<int>(std::lround(seconds * 60)); ++k) {
-    model::Posture p = base;
-    p.root_position += c.R_WF().transpose() * world_offset(k / 60.0) / c.scale();
-    clip.motion.frames.push_back(p);
-  }
-  return clip;
-}
+using testing::MovedStand;
 
 TEST(Belt, ABodyCarriedByABeltIsTakenOffIt) {
   // Standing on a belt that runs at 1.2 m/s along -x for 5 s: the feet slide with it.
@@ -97,11 +84,7 @@ TEST(Belt, ItsFramesAccelerationIsTheBeltsChangeOfSpeed) {
   // against the belt), 0.53 m/s² in the ramp, and not at all where the speed is steady.
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
-  auto travel = [](double t) {
-    const double r = std::clamp(t - 2.0, 0.0, 1.5);
-    return Eigen::Vector3d(-(1.2 * t + 0.8 / 1.5 * 0.5 * r * r + 0.8 * std::max(0.0, t - 3.5)), 0, 0);
-  };
-  const Belt belt = InferBelt(c, MovedStand(c, 6.0, travel).motion);
+  const Belt belt = InferBelt(c, MovedStand(c, 6.0, testing::SpeedingBeltTravel).motion);
   ASSERT_TRUE(belt.found());
   const double rate = 0.8 / 1.5;
   EXPECT_NEAR(belt.Acceleration(2.75).x(), rate, 0.02 * rate);
