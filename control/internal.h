@@ -7,7 +7,9 @@
 #include <mujoco/mujoco.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -129,6 +131,12 @@ inline bool ReferenceStands(const RefStep& ref, int g, BalanceConfig::Stance sta
     case BalanceConfig::Stance::kHeight: break;
   }
   return ref.geom_low[g] <= kHoldHeight;
+}
+
+// Physics steps per control step: the control rate's period (control.rate) in timesteps, at
+// least 1. The one rule for Track, the search and the tests that drive a Controller themselves.
+inline int ControlEvery(const mjModel* m, const TrackConfig& tc) {
+  return std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
 }
 
 // A first frame at most this far (m) above the ground starts on it (see InitialState).

@@ -298,7 +298,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   mjData* d = data.get();
   const int nq = m->nq, nv = m->nv, nu = m->nu;
   const double dt = m->opt.timestep;
-  const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * dt))));
+  const int control_every = internal::ControlEvery(m, tc);
   const double control_dt = control_every * dt;
   // A leading pose jump (CMU's cgspeed files start with a T-pose frame) would start the body with
   // absurd velocities: simulation starts after it, and the skipped frames are written as they are.

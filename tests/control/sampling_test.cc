@@ -248,7 +248,7 @@ TEST(Sampling, ALostPosesBacktrackKeepsTheSpread) {
     const TrackConfig tc = ReadTrackConfig(config);
     const sim::CompiledModel compiled = CompileForTrack(clip, tc);
     const double dt = compiled.model()->opt.timestep;
-    const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * dt))));
+    const int control_every = internal::ControlEvery(compiled.model(), tc);
     const long n_steps = static_cast<long>(std::ceil(clip.duration() / dt - 1e-9));
     return internal::SearchCorrections(clip, compiled, tc, 0.0, n_steps, control_every, {nullptr, nullptr, threads});
   };
@@ -406,7 +406,7 @@ TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   const Eigen::Vector2d a(1.5, -0.5);
   const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
   auto com_velocity_gain = [&](const sim::Belt* b) {
-    const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
+    const int control_every = internal::ControlEvery(m, tc);
     internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, b);
     internal::Controller controller(compiled, tc);
     sim::MjDataPtr data(mj_makeData(m));
@@ -450,7 +450,7 @@ TEST(Sampling, TheStablePdPredictsTheStepInAnAcceleratingFrame) {
   const mjModel* m = compiled.model();
   const Eigen::Vector2d a(1.5, -0.5);
   const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
-  const int control_every = std::max(1, static_cast<int>(std::lround(1.0 / (tc.rate * m->opt.timestep))));
+  const int control_every = internal::ControlEvery(m, tc);
   internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, &belt);
   internal::Controller controller(compiled, tc);
   sim::MjDataPtr data(mj_makeData(m));
