@@ -31,7 +31,6 @@ test-all: build
 SANITIZE_DIR := build-sanitize
 SANITIZE_FLAGS := -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=None "-DCMAKE_CXX_FLAGS=-O1 -g1" \
   -DCHARSIM_SANITIZE=ON -DCHARSIM_BUILD_FUZZ=ON -DCHARSIM_BUILD_BENCH=OFF
-FUZZ_TARGETS := bvh_fuzz keyframe_fuzz config_fuzz experiment_fuzz
 
 configure-sanitize:
 	@bash scripts/install-deps.sh --fuzz
@@ -44,7 +43,7 @@ test-sanitize: configure-sanitize
 # The libFuzzer targets for the BVH, keyframe, config and experiment readers, each run FUZZ_SECONDS.
 FUZZ_SECONDS ?= 60
 fuzz: configure-sanitize
-	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target $(FUZZ_TARGETS)
+	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target fuzzers
 	@bash scripts/fuzz.sh $(FUZZ_SECONDS) $(SANITIZE_DIR)
 
 bench: build

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `make fuzz FUZZ_SECONDS=N` builds the libFuzzer targets (BVH, keyframe, config, experiment) with
+# `make fuzz FUZZ_SECONDS=N` builds the libFuzzer targets (tests/fuzz: BVH, keyframe, config, experiment) with
 # clang (ASan + UBSan) in the sanitized build, then calls this script with N and that build's
 # folder: it runs each target for N seconds on a fresh corpus seeded with ../shared/mocap (edge
 # files and the first 20 kB of each train clip, when present), tests/data/bad and the project's
@@ -17,8 +17,12 @@ cp tests/data/bad/*.bvh "$corpus/bvh/"
 cp configs/motions/*.yaml tests/data/bad/*.yaml "$corpus/keyframe/"
 cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/data/bad/*.yaml "$corpus/config/"
 cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
-for target in bvh keyframe config experiment; do
+# The targets are the ones tests/fuzz/CMakeLists.txt builds; each needs its seed corpus above.
+[ -f "$build/fuzz/targets.txt" ] || { echo "fuzz: $build/fuzz/targets.txt is missing (run make fuzz)" >&2; exit 1; }
+while read -r target; do
+  [ -n "$target" ] || continue
   [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
+  [ -d "$corpus/$target" ] || { echo "fuzz: no seed corpus for the target $target (add one to scripts/fuzz.sh)" >&2; exit 1; }
   echo "fuzz: $target for ${seconds} s"
   "$build/fuzz/${target}_fuzz" -max_total_time="$seconds" -timeout=2 -rss_limit_mb=4096 -max_len=65536 \
     -print_final_stats=1 "$corpus/$target" 2>&1 | grep -E "stat::number_of_executed_units|ERROR|SUMMARY" || true
@@ -27,5 +31,5 @@ for target in bvh keyframe config experiment; do
     echo "fuzz: $target found a failing input:" crash-* leak-* timeout-* oom-* >&2
     exit 1
   fi
-done
+done < "$build/fuzz/targets.txt"
 echo "fuzz: no findings"
