@@ -160,6 +160,8 @@ control:
       effort: 0.01           # mean of (torque / strength)²
       correction: 1          # mean squared target correction, rad² (keeps corrections from wandering)
       local: 0               # the bodies' mean squared distance from the reference's relative to the root, m²
+      foot_rotation: 0.25    # the feet's world orientation: mean over the foot bodies of the angle to the
+                             #   reference's, rad² (a stance foot turned about the leg; see the README)
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

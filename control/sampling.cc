@@ -100,7 +100,7 @@ struct Search {
   std::vector<RefStep> refs;  // per control step, the clip and the look-ahead past its end
   std::vector<int> dofs;      // corrected DoFs
   std::vector<double> sigma;  // per corrected DoF
-  std::vector<int> effector_bodies, foot_geoms;
+  std::vector<int> effector_bodies, foot_geoms, foot_bodies;
   double total_mass = 1;
 
   // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
@@ -223,11 +223,22 @@ struct Search {
     }
     effort /= std::max(1, m->nu);
     const double local = sc.w_local > 0 ? LocalError(d, ref, true) : 0.0;
+    double foot_rot = 0;
+    if (sc.w_foot_rotation > 0) {
+      for (int b : foot_bodies) {
+        const Quaterniond qs(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
+        const Quaterniond qf(ref.body_quat[4 * b], ref.body_quat[4 * b + 1], ref.body_quat[4 * b + 2], ref.body_quat[4 * b + 3]);
+        const double angle = qs.angularDistance(qf);
+        foot_rot += angle * angle;
+      }
+      if (!foot_bodies.empty()) foot_rot /= foot_bodies.size();
+    }
     double corr = 0;
     for (double c : w.correction) corr += c * c;
     if (!w.correction.empty()) corr /= w.correction.size();
     return sc.w_correction * corr + sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
-           sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort + sc.w_local * local;
+           sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort + sc.w_local * local +
+           sc.w_foot_rotation * foot_rot;
   }
 };
 
@@ -239,7 +250,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   const mjModel* m = compiled.model();
   const SamplingConfig& sc = tc.sampling;
   const double control_dt = control_every * m->opt.timestep;
-  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, compiled.total_mass()};
+  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, {}, compiled.total_mass()};
   s.n_control = (n_steps + control_every - 1) / control_every;
   s.window_steps = std::max(1L, std::lround(sc.window / control_dt));
   s.lookahead_steps = std::max(0L, std::lround(sc.lookahead / control_dt));
@@ -274,6 +285,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   for (const sim::SegmentInfo& seg : compiled.segments()) {
     if (seg.body < 0) continue;
     if (seg.role == sim::Role::kHand || seg.role == sim::Role::kFoot || seg.role == sim::Role::kHead) s.effector_bodies.push_back(seg.body);
+    if (seg.role == sim::Role::kFoot) s.foot_bodies.push_back(seg.body);
   }
   for (int g = 0; g < m->ngeom; ++g) {
     const int b = m->geom_bodyid[g];

@@ -11,6 +11,7 @@
 #include "model/config.h"
 #include "model/error.h"
 #include "model/keyframe_io.h"
+#include "model/kinematics.h"
 #include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
@@ -71,6 +72,39 @@ TEST(Sampling, SameSeedGivesByteIdenticalBvhWithOneAndTwoThreads) {
   // A different seed draws different samples, so the run differs.
   const TrackResult c = Track(clip, SmallSearch(8), two);
   EXPECT_NE(Bvh(clip, a), Bvh(clip, c));
+}
+
+TEST(Sampling, TheFootRotationWeightTurnsTheFeetAsTheReferenceDoes) {
+  // weights.foot_rotation scores the feet's world orientation against the reference's. Set high,
+  // the search keeps the simulated feet turned closer to the reference's than without it.
+  const model::Clip clip = ShortWalk(0.6);
+  const sim::CompiledModel compiled = CompileForTrack(clip, ReadTrackConfig(SmallSearch()));
+  std::vector<int> feet;
+  for (size_t i = 0; i < compiled.segments().size(); ++i) {
+    if (compiled.segments()[i].role == sim::Role::kFoot) feet.push_back(static_cast<int>(i));
+  }
+  ASSERT_EQ(feet.size(), 2u);
+  auto foot_error = [&](const std::string& weight) {
+    YAML::Node config = SmallSearch();
+    SetConfigValue(config, "control.sampling.weights.foot_rotation=" + weight);
+    const TrackResult r = Track(clip, config);
+    EXPECT_TRUE(r.report["success"].get<bool>()) << weight;
+    model::SkeletonPose sim_pose, ref_pose;
+    double sum = 0;
+    int n = 0;
+    for (int k = 0; k < r.motion.num_frames(); ++k) {
+      model::ForwardKinematics(clip.skeleton, r.motion.frames[k], &sim_pose);
+      model::ForwardKinematics(clip.skeleton, clip.motion.frames[k], &ref_pose);
+      for (int s : feet) {
+        const double angle = sim_pose.segment_orientations[s].angularDistance(ref_pose.segment_orientations[s]);
+        sum += angle * angle;
+        ++n;
+      }
+    }
+    return sum / n;  // rad²
+  };
+  const double without = foot_error("0"), with = foot_error("50");
+  EXPECT_LT(with, 0.7 * without) << with << " vs " << without;
 }
 
 TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
@@ -321,12 +355,15 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
   // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
+  // (With the feet's orientation scored, since the eighteenth session, this seed no longer loses
+  // its pose: the test keeps the cost that did, weights.foot_rotation 0.)
   CHARSIM_REQUIRE_SHARED();
   CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "seed=3");
+  SetConfigValue(config, "control.sampling.weights.foot_rotation=0");
   const TrackResult r = Track(clip, config, Threads(2));
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
   EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
