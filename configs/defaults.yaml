@@ -160,8 +160,9 @@ control:
       effort: 0.01           # mean of (torque / strength)²
       correction: 1          # mean squared target correction, rad² (keeps corrections from wandering)
       local: 0               # the bodies' mean squared distance from the reference's relative to the root, m²
-      foot_rotation: 0.25    # the feet's world orientation: mean over the foot bodies of the angle to the
-                             #   reference's, rad² (a stance foot turned about the leg; see the README)
+      foot_rotation: 0       # the feet's world orientation: mean over the foot bodies of the angle to the
+                             #   reference's, rad² (a stance foot turned about the leg). 0.25 helped milad
+                             #   (0.050 -> 0.038 m) but cost the unseen matlab walk 0.01 m: see the README
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

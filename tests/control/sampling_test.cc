@@ -355,8 +355,8 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
   // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
-  // (With the feet's orientation scored, since the eighteenth session, this seed no longer loses
-  // its pose: the test keeps the cost that did, weights.foot_rotation 0.)
+  // (With the feet's orientation scored, weights.foot_rotation 0.25, this seed no longer loses
+  // its pose: the test pins the cost that did, 0, whatever the default.)
   CHARSIM_REQUIRE_SHARED();
   CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
