@@ -2,6 +2,7 @@
 // replay of the search's choices, state copies that continue a simulation bit for bit.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <sstream>
 
 #include "control/internal.h"
@@ -430,44 +431,56 @@ TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   EXPECT_LT(coarse, 1.5 * fine) << "120 Hz: " << fine << " rad/s per step, 30 Hz: " << coarse;
 }
 
+// A Controller driving the embedded `motion` in the air (sim.ground false, and `sets`) for 300
+// control steps (0.5 s), in the frame of `belt` (null: a still one). `on_control` sees each
+// control step's reference and controller statistics after that step's mj_step2. Returns the
+// centre of mass's velocity gained per second.
+using ControlObserver = std::function<void(const mjData*, const internal::RefStep&, const internal::ControlStats&, const internal::Controller&)>;
+Eigen::Vector3d ControlInTheAir(const std::string& motion, const std::vector<std::string>& sets, const sim::Belt* belt, const ControlObserver& on_control) {
+  const model::Clip clip = model::ReadMotionFile("configs/motions/" + motion + ".yaml");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "sim.ground=false");
+  for (const std::string& s : sets) SetConfigValue(config, s);
+  const TrackConfig tc = ReadTrackConfig(config);
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  const mjModel* m = compiled.model();
+  const int control_every = internal::ControlEvery(m, tc);
+  internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, belt);
+  internal::Controller controller(compiled, tc);
+  sim::MjDataPtr data(mj_makeData(m));
+  mjData* d = data.get();
+  internal::InitialState(m, stream.Next(0), d);
+  auto com_vel = [&] {
+    mj_forward(m, d);
+    mj_subtreeVel(m, d);
+    return Eigen::Vector3d(d->subtree_linvel);
+  };
+  const Eigen::Vector3d v0 = com_vel();
+  const long steps = 300L * control_every;
+  for (long i = 0; i < steps; ++i) {
+    mj_step1(m, d);
+    internal::ControlStats stats;
+    const internal::RefStep* ref = nullptr;
+    if (i % control_every == 0) {
+      ref = &stream.Next(i / control_every);
+      controller.Apply(d, *ref, nullptr, &stats);
+    }
+    mj_step2(m, d);
+    if (ref) on_control(d, *ref, stats, controller);
+  }
+  return (com_vel() - v0) / (steps * m->opt.timestep);
+}
+
 TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   // In a belt's frame that accelerates at a (a belt speeding up), a body in the air gains a x t of
   // velocity on top of gravity's, whatever its joints do: the controller's torques are internal
   // and cannot move its centre of mass. Without the belt it gains gravity's alone.
-  const model::Clip clip = model::ReadMotionFile("configs/motions/wave.yaml");
-  YAML::Node config = DefaultConfig();
-  SetConfigValue(config, "sim.ground=false");
-  const TrackConfig tc = ReadTrackConfig(config);
-  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
-  const mjModel* m = compiled.model();
   const Eigen::Vector2d a(1.5, -0.5);
   const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
-  auto com_velocity_gain = [&](const sim::Belt* b) {
-    const int control_every = internal::ControlEvery(m, tc);
-    internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, b);
-    internal::Controller controller(compiled, tc);
-    sim::MjDataPtr data(mj_makeData(m));
-    mjData* d = data.get();
-    internal::InitialState(m, stream.Next(0), d);
-    auto com_vel = [&] {
-      mj_forward(m, d);
-      mj_subtreeVel(m, d);
-      return Eigen::Vector3d(d->subtree_linvel);
-    };
-    const Eigen::Vector3d v0 = com_vel();
-    const long steps = 300 * control_every;  // 0.5 s
-    for (long i = 0; i < steps; ++i) {
-      mj_step1(m, d);
-      if (i % control_every == 0) {
-        const internal::RefStep& ref = stream.Next(i / control_every);
-        if (b) EXPECT_NEAR((ref.frame_accel - Eigen::Vector3d(a.x(), a.y(), 0)).norm(), 0.0, 1e-9) << i;
-        controller.Apply(d, ref, nullptr, nullptr);
-      }
-      mj_step2(m, d);
-    }
-    return Eigen::Vector3d((com_vel() - v0) / (steps * m->opt.timestep));
-  };
-  const Eigen::Vector3d still = com_velocity_gain(nullptr), moving = com_velocity_gain(&belt);
+  const Eigen::Vector3d still = ControlInTheAir("wave", {}, nullptr, [](const mjData*, const internal::RefStep&, const internal::ControlStats&, const internal::Controller&) {});
+  const Eigen::Vector3d moving = ControlInTheAir("wave", {}, &belt, [&](const mjData*, const internal::RefStep& ref, const internal::ControlStats&, const internal::Controller&) {
+    EXPECT_NEAR((ref.frame_accel - Eigen::Vector3d(a.x(), a.y(), 0)).norm(), 0.0, 1e-9);
+  });
   EXPECT_NEAR(still.head<2>().norm(), 0.0, 0.01) << still.transpose();
   EXPECT_NEAR(still.z(), -9.81, 0.01);
   EXPECT_NEAR((moving - Eigen::Vector3d(a.x(), a.y(), -9.81)).norm(), 0.0, 0.01) << moving.transpose();
@@ -478,35 +491,17 @@ TEST(Sampling, TheStablePdPredictsTheStepInAnAcceleratingFrame) {
   // accelerates, the frame's inertia is one of the forces it must count. The walk in the air (no
   // contacts, no joint at a limit, no torque at its strength): the prediction is MuJoCo's step's
   // qacc, the root's rows included. Without the frame's force it was off by |a| = 1.58 m/s².
-  const model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
-  YAML::Node config = DefaultConfig();
-  SetConfigValue(config, "sim.ground=false");
-  SetConfigValue(config, "sim.damping=controller");
-  const TrackConfig tc = ReadTrackConfig(config);
-  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
-  const mjModel* m = compiled.model();
-  const Eigen::Vector2d a(1.5, -0.5);
-  const sim::Belt belt = testing::AcceleratingBelt(a, 2.0);
-  const int control_every = internal::ControlEvery(m, tc);
-  internal::ReferenceStream stream(clip, compiled, 0.0, control_every * m->opt.timestep, false, &belt);
-  internal::Controller controller(compiled, tc);
-  sim::MjDataPtr data(mj_makeData(m));
-  mjData* d = data.get();
-  internal::InitialState(m, stream.Next(0), d);
+  const sim::Belt belt = testing::AcceleratingBelt(Eigen::Vector2d(1.5, -0.5), 2.0);
   int compared = 0;
   double worst = 0, root_worst = 0;
-  for (long i = 0; i < 300L * control_every; ++i) {
-    mj_step1(m, d);
-    internal::ControlStats stats;
-    const bool control = i % control_every == 0;
-    if (control) controller.Apply(d, stream.Next(i / control_every), nullptr, &stats);
-    mj_step2(m, d);
-    if (!control || stats.saturated > 0 || d->nefc > 0) continue;  // nothing at its strength or limit
-    ++compared;
-    const Eigen::VectorXd& predicted = controller.predicted_acceleration();
-    for (int k = 0; k < m->nv; ++k) worst = std::max(worst, std::abs(predicted[k] - d->qacc[k]) / (1 + std::abs(d->qacc[k])));
-    root_worst = std::max(root_worst, (predicted.head<2>() - Eigen::Map<const Eigen::Vector2d>(d->qacc)).norm());
-  }
+  ControlInTheAir("walk", {"sim.damping=controller"}, &belt,
+                  [&](const mjData* d, const internal::RefStep&, const internal::ControlStats& stats, const internal::Controller& controller) {
+                    if (stats.saturated > 0 || d->nefc > 0) return;  // nothing at its strength or limit
+                    ++compared;
+                    const Eigen::VectorXd& predicted = controller.predicted_acceleration();
+                    for (int k = 0; k < predicted.size(); ++k) worst = std::max(worst, std::abs(predicted[k] - d->qacc[k]) / (1 + std::abs(d->qacc[k])));
+                    root_worst = std::max(root_worst, (predicted.head<2>() - Eigen::Map<const Eigen::Vector2d>(d->qacc)).norm());
+                  });
   EXPECT_GT(compared, 150);
   EXPECT_LT(worst, 1e-6);
   EXPECT_LT(root_worst, 1e-6);
