@@ -143,4 +143,16 @@ double AngleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
   return 2.0 * std::atan2(r.vec().norm(), std::abs(r.w()));
 }
 
+Eigen::Quaterniond MeanRotation(const std::vector<Eigen::Quaterniond>& rotations) {
+  if (rotations.empty()) return Eigen::Quaterniond::Identity();
+  const Eigen::Vector4d first = rotations.front().normalized().coeffs();
+  Eigen::Vector4d sum = Eigen::Vector4d::Zero();
+  for (const Eigen::Quaterniond& q : rotations) {
+    const Eigen::Vector4d v = q.normalized().coeffs();
+    sum += v.dot(first) < 0 ? Eigen::Vector4d(-v) : v;
+  }
+  if (sum.norm() < 1e-12) return rotations.front().normalized();
+  return Eigen::Quaterniond(sum.normalized());
+}
+
 }  // namespace charsim::model

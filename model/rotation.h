@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace charsim::model {
 
@@ -51,5 +52,10 @@ Eigen::Quaterniond RotationVectorToQuaternion(const Eigen::Vector3d& v);
 
 // Angle (radians, [0, pi]) between two rotations.
 double AngleBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b);
+
+// Mean of rotations: the normalized sum of the quaternions, each taken on the first one's side
+// (q and -q are one rotation); for rotations that stay within a few tens of degrees of each other
+// it is the rotation nearest to all of them. Identity for none; the first when the sum vanishes.
+Eigen::Quaterniond MeanRotation(const std::vector<Eigen::Quaterniond>& rotations);
 
 }  // namespace charsim::model

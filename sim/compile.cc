@@ -434,7 +434,7 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
         out->joint_rotations[j] = (q_WF_.conjugate() * Eigen::Quaterniond(in[0], in[1], in[2], in[3]).normalized() * q_WF_).normalized();
         break;
       case DofType::kFixed:
-        if (!d.point) out->joint_rotations[j] = Eigen::Quaterniond::Identity();
+        if (!d.point) out->joint_rotations[j] = d.welded;
         break;
     }
   }
@@ -877,6 +877,15 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.damping = damping;
     d.armature = armature;
     d.count = type == DofType::kFixed ? 0 : type == DofType::kHinge ? 1 : 3;
+    // A welded joint holds the motion's mean rotation, not the rest pose's: a capture's fingers are
+    // often curled throughout and its toes bent, and welded straight they would be centimetres off
+    // in the simulation and in the written BVH (Compile.AWeldedJointHoldsTheMotionsMeanRotation).
+    if (type == DofType::kFixed && has_frames && !d.still && !d.point && simulated[child] && child != c.sim_root_) {
+      std::vector<Eigen::Quaterniond> rotations;
+      rotations.reserve(motion->frames.size());
+      for (const model::Posture& f : motion->frames) rotations.push_back(f.joint_rotations[j]);
+      d.welded = model::MeanRotation(rotations);
+    }
     if (type == DofType::kHinge) {
       if (joint.dof == 1) {
         d.axis_file = joint.axis;
@@ -1233,7 +1242,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const int s = it.segment;
     const model::Segment& seg = skeleton.segments()[s];
     const Eigen::Vector3d pos = s == c.sim_root_ ? Eigen::Vector3d::Zero() : local(skeleton.joints()[s - 1].parent_attachment);
-    fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos));
+    const bool welded = s != c.sim_root_ && c.joints_[s - 1].type == DofType::kFixed && c.joints_[s - 1].welded.coeffs() != Eigen::Quaterniond::Identity().coeffs();
+    if (welded) {
+      const Eigen::Quaterniond q = (c.q_WF_ * c.joints_[s - 1].welded * c.q_WF_.conjugate()).normalized();
+      fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\" quat=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos), Q4(q));
+    } else {
+      fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos));
+    }
     if (s == c.sim_root_) {
       x += ind + "  <freejoint name=\"root\"/>\n";
     } else {

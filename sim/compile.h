@@ -89,6 +89,9 @@ struct JointDofs {
   bool widened = false;    // role-default limits widened to cover the motion's own range
   bool point = false;      // a leaf with nothing to span (a helper bone): welded, no geometry or mass,
                            //   written with the reference's rotation
+  // fixed (not a point): the rotation it is welded at, file axes; the motion's mean rotation of the
+  // joint (a captured hand's curled fingers, a toe's bend), identity for a still joint or without frames
+  Eigen::Quaterniond welded = Eigen::Quaterniond::Identity();
 };
 
 // Per-segment facts of the compiled body.
@@ -139,8 +142,9 @@ class CompiledModel {
   // joint's order within the limits (beyond a limit the value is written as is and MuJoCo's
   // limit constraint pushes back); hinge keeps the twist about its axis; ball is exact.
   void PostureToQpos(const model::Posture& posture, const double* hint, double* qpos) const;
-  // Reads a posture from qpos. Segments above the simulated root and fixed joints take their
-  // values from `reference` (a posture of the same skeleton).
+  // Reads a posture from qpos. Segments above the simulated root and points (welded helper
+  // leaves) take their values from `reference` (a posture of the same skeleton); other fixed
+  // joints their welded rotation.
   void QposToPosture(const double* qpos, const model::Posture& reference, model::Posture* out) const;
 
  private:

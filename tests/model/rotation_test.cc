@@ -94,5 +94,17 @@ TEST(Rotation, RotationVectorRoundTripAndShortestArc) {
   EXPECT_NEAR(QuaternionToRotationVector(Eigen::Quaterniond::Identity()).norm(), 0.0, 1e-15);
 }
 
+TEST(Rotation, MeanRotationTakesEachQuaternionOnOneSide) {
+  const Eigen::Vector3d axis = Eigen::Vector3d(1, 2, -0.5).normalized();
+  const auto about = [&](double deg) { return Eigen::Quaterniond(Eigen::AngleAxisd(deg * std::numbers::pi / 180.0, axis)); };
+  // 40, 60 and 80 degrees about one axis, the second given as -q (the same rotation): 60 degrees.
+  Eigen::Quaterniond flipped = about(60);
+  flipped.coeffs() *= -1.0;
+  const Eigen::Quaterniond mean = MeanRotation({about(40), flipped, about(80)});
+  EXPECT_NEAR(AngleBetween(mean, about(60)), 0.0, 1e-12);
+  EXPECT_NEAR(AngleBetween(MeanRotation({about(-170), about(170)}), about(180)), 0.0, 1e-12);
+  EXPECT_NEAR(AngleBetween(MeanRotation({}), Eigen::Quaterniond::Identity()), 0.0, 0.0);
+}
+
 }  // namespace
 }  // namespace charsim::model

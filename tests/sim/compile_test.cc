@@ -6,6 +6,7 @@
 #include <cmath>
 #include <functional>
 #include <map>
+#include <numbers>
 #include <random>
 #include <regex>
 #include <sstream>
@@ -455,6 +456,72 @@ Frame Time: 0.1
     EXPECT_EQ(a.model()->nv, 6 + 9);
     EXPECT_FALSE(a.joints()[0].still);
   }
+}
+
+// A welded joint (a finger: fixed by its role) holds the motion's mean rotation, in MuJoCo and in
+// the postures read back, not the rest pose: a capture's curled fingers stay curled.
+TEST(Compile, AWeldedJointHoldsTheMotionsMeanRotation) {
+  const std::string bvh = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 90 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT RightArm
+  {
+    OFFSET -20 40 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT RightHand
+    {
+      OFFSET -50 0 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT RightHandIndex1
+      {
+        OFFSET -8 0 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET -6 0 0
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 90 0 0 0 0 10 0 0 0 0 0 50 0 0
+1 90 0 0 5 0 20 0 0 5 0 0 60 0 0
+2 90 0 0 10 0 30 0 0 10 0 0 70 0 0
+)";
+  std::istringstream in(bvh);
+  const model::Clip clip = model::ReadBvh(in, "welded.bvh");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const int finger = 2;
+  ASSERT_EQ(c.segments()[finger + 1].role, Role::kFinger);
+  ASSERT_EQ(c.joints()[finger].type, DofType::kFixed);
+  EXPECT_FALSE(c.joints()[finger].still);
+  // The mean of 50, 60 and 70 degrees about one axis is 60 degrees about it.
+  const Eigen::Quaterniond sixty(Eigen::AngleAxisd(60.0 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ()));
+  EXPECT_TRUE(SameRotation(c.joints()[finger].welded, sixty, 1e-12));
+  const mjModel* m = c.model();
+  MjDataPtr d(mj_makeData(m));
+  const Eigen::Quaterniond q_WF(c.R_WF());
+  for (const model::Posture& f : clip.motion.frames) {
+    c.PostureToQpos(f, nullptr, d->qpos);
+    mj_kinematics(m, d.get());
+    model::Posture welded = f;
+    welded.joint_rotations[finger] = sixty;
+    model::SkeletonPose pose;
+    model::ForwardKinematics(c.skeleton(), welded, &pose);
+    const int b = c.segments()[finger + 1].body;
+    const Eigen::Quaterniond xq(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
+    EXPECT_TRUE(SameRotation(xq, q_WF * pose.segment_orientations[finger + 1] * q_WF.conjugate(), 1e-9));
+    model::Posture back;
+    c.QposToPosture(d->qpos, f, &back);
+    EXPECT_TRUE(SameRotation(back.joint_rotations[finger], sixty, 1e-12));
+    EXPECT_TRUE(SameRotation(back.joint_rotations[1], f.joint_rotations[1], 1e-9));
+  }
+  EXPECT_TRUE(std::regex_search(c.mjcf(), std::regex("<body name=\"RightHandIndex1\" pos=\"[^\"]*\" quat=\"")));
 }
 
 // character.motion_limits narrows each role-default limit to the motion's own range plus the
