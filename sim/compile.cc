@@ -878,9 +878,12 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     d.armature = armature;
     d.count = type == DofType::kFixed ? 0 : type == DofType::kHinge ? 1 : 3;
     // A welded joint holds the motion's mean rotation, not the rest pose's: a capture's fingers are
-    // often curled throughout and its toes bent, and welded straight they would be centimetres off
-    // in the simulation and in the written BVH (Compile.AWeldedJointHoldsTheMotionsMeanRotation).
-    if (type == DofType::kFixed && has_frames && !d.still && !d.point && simulated[child] && child != c.sim_root_) {
+    // often curled throughout, and welded straight they would be centimetres off in the simulation
+    // and in the written BVH (Compile.AWeldedJointHoldsTheMotionsMeanRotation). Toes stay at rest:
+    // their geom (which does not collide) counts in the controller's stance rules, and bent to
+    // their mean it made CMU 12_01 track worse on 4 of 5 seeds (0.045 against 0.038 m).
+    if (type == DofType::kFixed && has_frames && !d.still && !d.point && simulated[child] && child != c.sim_root_ &&
+        c.segments_[child].role != Role::kToe) {
       std::vector<Eigen::Quaterniond> rotations;
       rotations.reserve(motion->frames.size());
       for (const model::Posture& f : motion->frames) rotations.push_back(f.joint_rotations[j]);

@@ -355,11 +355,9 @@ TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
 TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
-  // backing up the windows where the best sample's pose error passes the threshold keeps it on
-  // track. Any change to the model or the cost draws other samples: with the feet's orientation
-  // scored (weights.foot_rotation 0.25), or since the nineteenth session's welded toes hold their
-  // mean bend, this seed no longer passes the default 7 cm. The test pins foot_rotation 0 and a
-  // 5 cm threshold, which it passes (once: 0.042 m over the clip, measured).
+  // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
+  // (With the feet's orientation scored, weights.foot_rotation 0.25, this seed no longer loses
+  // its pose: the test pins the cost that did, 0, whatever the default.)
   CHARSIM_REQUIRE_SHARED();
   CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
@@ -367,7 +365,6 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "seed=3");
   SetConfigValue(config, "control.sampling.weights.foot_rotation=0");
-  SetConfigValue(config, "control.sampling.lost_pose=0.05");
   const TrackResult r = Track(clip, config, Threads(2));
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
   EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
