@@ -34,6 +34,17 @@ CharacterConfig DefaultCharacter(const std::string& overlay = "") {
 
 PhysicsOptions DefaultPhysics() { return ReadPhysicsOptions(DefaultConfig()["sim"]); }
 
+// A clip read from BVH text.
+model::Clip ClipFromText(const std::string& bvh, const std::string& name) {
+  std::istringstream in(bvh);
+  return model::ReadBvh(in, name);
+}
+
+// `clip` compiled as frame data with the default character and physics.
+CompiledModel CompileFrames(const model::Clip& clip) {
+  return Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+}
+
 // Checks that MuJoCo's body frames after mj_kinematics equal our forward kinematics (mapped to
 // the world) for `posture`, to `tol` metres, and that qpos -> posture -> qpos is stable.
 void ExpectSameKinematics(const CompiledModel& c, const model::Posture& posture_in, double tol) {
@@ -258,8 +269,7 @@ Frames: 1
 Frame Time: 0.1
 0 95 0 0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "arms.bvh");
+  const model::Clip clip = ClipFromText(bvh, "arms.bvh");
   const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), true), DefaultPhysics(), &clip.motion);
   auto role = [&](const char* name) { return c.segments()[clip.skeleton.FindJoint(name).value() + 1].role; };
   EXPECT_EQ(role("LeftCollar"), Role::kClavicle);
@@ -389,8 +399,7 @@ Frame Time: 0.1
 0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0
 0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "static_root.bvh");
+  const model::Clip clip = ClipFromText(bvh, "static_root.bvh");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
   EXPECT_EQ(c.sim_root(), 1);
   EXPECT_EQ(c.segments()[0].body, -1);
@@ -437,10 +446,9 @@ Frame Time: 0.1
 1 90 0 0 5 0 0 0 0 0 0 0 0 20 0
 2 90 0 0 10 0 0 0 0 0 0.00001 0 0 30 0
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "still.bvh");
+  const model::Clip clip = ClipFromText(bvh, "still.bvh");
   // auto: rigid for frame data.
-  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const CompiledModel c = CompileFrames(clip);
   EXPECT_EQ(c.joints()[0].type, DofType::kFixed);
   EXPECT_TRUE(c.joints()[0].still);
   EXPECT_EQ(c.joints()[1].type, DofType::kFixed);
@@ -493,9 +501,8 @@ Frame Time: 0.1
 1 90 0 0 5 0 20 0 0 5 0 0 60 0 0
 2 90 0 0 10 0 30 0 0 10 0 0 70 0 0
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "welded.bvh");
-  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const model::Clip clip = ClipFromText(bvh, "welded.bvh");
+  const CompiledModel c = CompileFrames(clip);
   const int finger = 2;
   ASSERT_EQ(c.segments()[finger + 1].role, Role::kFinger);
   ASSERT_EQ(c.joints()[finger].type, DofType::kFixed);
@@ -559,14 +566,13 @@ Frame Time: 0.1
 0 90 0 0 0 0    5 40 0  0 30 0  2 -20 3
 0 90 0 0 0 0    0 -8 0  0 60 0  4 10 1
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "limits.bvh");
+  const model::Clip clip = ClipFromText(bvh, "limits.bvh");
   const int hip = clip.skeleton.FindJoint("LeftUpLeg").value(), foot = clip.skeleton.FindJoint("LeftFoot").value();
   auto range_deg = [](const CompiledModel& c, int j, int k) {
     const int jid = c.model()->dof_jntid[c.joints()[j].dof_adr + k];
     return std::array<double, 2>{c.model()->jnt_range[2 * jid] * 180 / M_PI, c.model()->jnt_range[2 * jid + 1] * 180 / M_PI};
   };
-  const CompiledModel wide = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const CompiledModel wide = CompileFrames(clip);
   const CompiledModel near = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter("motion_limits: 20"), false), DefaultPhysics(), &clip.motion);
   ASSERT_EQ(near.joints()[hip].type, DofType::kHinge3);
   ASSERT_EQ(near.joints()[foot].type, DofType::kHinge3);
@@ -667,9 +673,8 @@ Frame Time: 0.1
 0 95 0 0 0 0  5 0 0  10 0 0  2 0 0  0 5 0  10 0 0  5 0 0  0 0 0  20 10 0
 0 95 0 0 0 0  10 0 0  20 0 0  4 0 0  0 10 0  15 0 0  10 0 0  0 0 0  40 20 0
 )";
-  std::istringstream in(bvh);
-  const model::Clip clip = model::ReadBvh(in, "helpers.bvh");
-  const CompiledModel c = Compile(clip.skeleton, clip.units, ForClip(DefaultCharacter(), false), DefaultPhysics(), &clip.motion);
+  const model::Clip clip = ClipFromText(bvh, "helpers.bvh");
+  const CompiledModel c = CompileFrames(clip);
   const mjModel* m = c.model();
   const model::Skeleton& sk = clip.skeleton;
   auto segment = [&](const char* name) { return sk.FindJoint(name).value() + 1; };
