@@ -90,7 +90,8 @@ struct JointDofs {
   bool point = false;      // a leaf with nothing to span (a helper bone): welded, no geometry or mass,
                            //   written with the reference's rotation
   // fixed (not a point): the rotation it is welded at, file axes; the motion's mean rotation of the
-  // joint (a captured hand's curled fingers, a toe's bend), identity for a still joint or without frames
+  // joint (a captured hand's curled fingers), identity for a still joint, a toe (see Compile) or
+  // without frames
   Eigen::Quaterniond welded = Eigen::Quaterniond::Identity();
 };
 
