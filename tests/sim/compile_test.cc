@@ -49,12 +49,13 @@ CompiledModel CompileFrames(const model::Clip& clip) {
 // the world) for `posture`, to `tol` metres, and that qpos -> posture -> qpos is stable.
 void ExpectSameKinematics(const CompiledModel& c, const model::Posture& posture_in, double tol) {
   // Simulated bones are rigid: translation channels below the simulated root are not simulated,
-  // so compare against the posture with rest offsets there.
+  // so compare against the posture with rest offsets there, and with each welded joint at the
+  // rotation it is welded at.
   model::Posture posture = posture_in;
-  if (!posture.joint_translations.empty()) {
-    for (int j = 0; j < c.skeleton().num_joints(); ++j) {
-      if (j + 1 != c.sim_root() && c.segments()[j + 1].body >= 0) posture.joint_translations[j] = c.skeleton().joints()[j].parent_attachment;
-    }
+  for (int j = 0; j < c.skeleton().num_joints(); ++j) {
+    if (j + 1 == c.sim_root() || c.segments()[j + 1].body < 0) continue;
+    if (!posture.joint_translations.empty()) posture.joint_translations[j] = c.skeleton().joints()[j].parent_attachment;
+    if (c.joints()[j].type == DofType::kFixed) posture.joint_rotations[j] = c.joints()[j].welded;
   }
   const mjModel* m = c.model();
   MjDataPtr d(mj_makeData(m));
@@ -66,12 +67,10 @@ void ExpectSameKinematics(const CompiledModel& c, const model::Posture& posture_
   for (int s = 0; s < c.skeleton().num_segments(); ++s) {
     const int b = c.segments()[s].body;
     if (b < 0) continue;
-    const bool exact = s == c.sim_root() || c.joints()[s - 1].type == DofType::kHinge3 || c.joints()[s - 1].type == DofType::kBall;
-    // Hinge and fixed joints drop rotation components; compare only fully mapped chains.
-    bool chain_exact = exact;
+    // Hinge joints drop rotation components; compare only fully mapped chains.
+    bool chain_exact = true;
     for (int a = s; a != c.sim_root() && a > 0; a = c.skeleton().parent_of(model::SegmentIndex(a)).value()) {
-      const DofType t = c.joints()[a - 1].type;
-      chain_exact &= (t == DofType::kHinge3 || t == DofType::kBall);
+      chain_exact &= c.joints()[a - 1].type != DofType::kHinge;
     }
     if (!chain_exact) continue;
     EXPECT_TRUE(NearVector(Eigen::Vector3d(d->xpos + 3 * b), c.ToWorld(pose.segment_positions[s]), tol)) << c.skeleton().segments()[s].name;
@@ -510,19 +509,11 @@ Frame Time: 0.1
   // The mean of 50, 60 and 70 degrees about one axis is 60 degrees about it.
   const Eigen::Quaterniond sixty(Eigen::AngleAxisd(60.0 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ()));
   EXPECT_TRUE(SameRotation(c.joints()[finger].welded, sixty, 1e-12));
-  const mjModel* m = c.model();
-  MjDataPtr d(mj_makeData(m));
-  const Eigen::Quaterniond q_WF(c.R_WF());
+  MjDataPtr d(mj_makeData(c.model()));
   for (const model::Posture& f : clip.motion.frames) {
+    // MuJoCo's finger body is where our kinematics puts it with the finger at the welded 60 degrees.
+    ExpectSameKinematics(c, f, 1e-9);
     c.PostureToQpos(f, nullptr, d->qpos);
-    mj_kinematics(m, d.get());
-    model::Posture welded = f;
-    welded.joint_rotations[finger] = sixty;
-    model::SkeletonPose pose;
-    model::ForwardKinematics(c.skeleton(), welded, &pose);
-    const int b = c.segments()[finger + 1].body;
-    const Eigen::Quaterniond xq(d->xquat[4 * b], d->xquat[4 * b + 1], d->xquat[4 * b + 2], d->xquat[4 * b + 3]);
-    EXPECT_TRUE(SameRotation(xq, q_WF * pose.segment_orientations[finger + 1] * q_WF.conjugate(), 1e-9));
     model::Posture back;
     c.QposToPosture(d->qpos, f, &back);
     EXPECT_TRUE(SameRotation(back.joint_rotations[finger], sixty, 1e-12));
