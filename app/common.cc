@@ -23,9 +23,11 @@ int Guard(const std::function<int()>& body) {
   }
 }
 
-model::Clip LoadClip(const std::string& path, const std::string& unit, const std::string& up) {
+model::Clip LoadClip(const std::string& path, const std::string& unit, const std::string& up,
+                     std::optional<double> translation_scale) {
   model::BvhReadOptions options;
   options.unit = unit;
+  options.translation_scale = translation_scale;
   if (!up.empty()) {
     if (up != "x" && up != "y" && up != "z") throw InputError("up", 0, "expected x, y or z, got '" + up + "'");
     options.up_axis = up[0] - 'x';

@@ -3,6 +3,7 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 #include <yaml-cpp/yaml.h>
@@ -16,8 +17,10 @@ namespace charsim::app {
 int Guard(const std::function<int()>& body);
 
 // Reads a motion file (BVH or keyframe YAML; embedded paths allowed) with optional unit and up
-// overrides ("" = detect). Prints the reader's warnings to stderr.
-model::Clip LoadClip(const std::string& path, const std::string& unit, const std::string& up);
+// overrides ("" = detect) and the root translation's scale (nullopt = fit where confident). Prints
+// the reader's warnings to stderr.
+model::Clip LoadClip(const std::string& path, const std::string& unit, const std::string& up,
+                     std::optional<double> translation_scale = std::nullopt);
 
 // The options that build an effective config.
 struct ConfigArgs {

@@ -318,12 +318,17 @@ int RunExperiment(const Experiment& experiment, const ExperimentOptions& options
             continue;
           }
         }
-        const model::Clip clip = model::ReadMotionFile(run.motion);
+        model::BvhReadOptions read_options;
+        if (const YAML::Node ts = run.config["character"]["translation_scale"]; ts && ts.Scalar() != "auto") {
+          read_options.translation_scale = sim::ReadCharacterConfig(run.config["character"], run.id).translation_scale;
+        }
+        const model::Clip clip = model::ReadMotionFile(run.motion, read_options);
         // Runs at once share the cores: each sampling search gets cores / jobs threads.
         control::TrackHooks hooks;
         hooks.threads = std::max(1, static_cast<int>(std::thread::hardware_concurrency()) / jobs);
         const control::TrackResult result = control::Track(clip, run.config, hooks);
         model::BvhWriteOptions wo;
+        wo.translation_scale = clip.units.translation_scale;
         if (!clip.raw_channels.empty()) {
           wo.hint_channels = &clip.raw_channels;
           wo.hint_frame_time = clip.motion.frame_time;

@@ -49,6 +49,7 @@ int RunInfo(const InfoOptions& o) {
   j["up_axis"] = std::string(1, static_cast<char>('x' + clip.units.up_axis));
   j["height"] = clip.units.height;
   j["height_m"] = clip.units.height * clip.units.metres_per_unit;
+  j["translation_scale"] = clip.units.translation_scale;
   j["keyframes"] = clip.keyframes ? static_cast<int>(clip.keyframes->keys.size()) : 0;
   j["warnings"] = clip.warnings;
   nlohmann::ordered_json names = nlohmann::json::array();
@@ -61,13 +62,14 @@ int RunInfo(const InfoOptions& o) {
   std::cout << fmt::format(
       "{}\n  segments {}  joints {}  DoF {} (6 root + {})  end sites {}  channels {}\n"
       "  frames {}  frame time {} s ({:.3f} Hz)  duration {:.3f} s{}\n"
-      "  unit {} ({}, {} m/unit)  up {}  standing height {:.4g} units = {:.3f} m\n",
+      "  unit {} ({}, {} m/unit)  up {}  standing height {:.4g} units = {:.3f} m{}\n",
       o.input, sk.num_segments(), sk.num_joints(), sk.num_dofs() + 6, sk.num_dofs(), sk.num_end_sites(),
       clip.layout.num_channels(), frames, clip.motion.frame_time, fps, clip.duration(),
       clip.keyframes ? fmt::format("  ({} keyframes)", clip.keyframes->keys.size()) : "", clip.units.name,
       clip.units.detected ? "detected" : "given", clip.units.metres_per_unit,
       static_cast<char>('x' + clip.units.up_axis), clip.units.height,
-      clip.units.height * clip.units.metres_per_unit);
+      clip.units.height * clip.units.metres_per_unit,
+      clip.units.translation_scale != 1.0 ? fmt::format("  root translation x{:.4g}", clip.units.translation_scale) : "");
   for (const std::string& w : clip.warnings) std::cout << "  warning: " << w << "\n";
   return 0;
 }
@@ -134,6 +136,7 @@ int RunConvert(const ConvertOptions& o) {
     for (int k = 0; k < n; ++k) clip.Sample(k / o.fps, &motion.frames[k]);
   }
   model::BvhWriteOptions wo;
+  wo.translation_scale = clip.units.translation_scale;
   const bool same_layout = o.order.empty();
   if (same_layout) {
     wo.hint_channels = &clip.raw_channels;

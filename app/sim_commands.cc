@@ -41,7 +41,7 @@ int RunCompile(const CompileOptions& o) {
   const YAML::Node config = BuildConfig(o.config, ValidateTrackConfig);
   control::TrackConfig tc = control::ReadTrackConfig(config);
   tc.character.source = CharacterSource(o.config);
-  const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
+  const model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up, tc.character.translation_scale);
   // The model track simulates (for a clip on a treadmill: in the belt's frame, see sim/belt.h).
   const control::TrackModel prepared = control::PrepareTrack(clip, tc);
   const sim::CompiledModel& compiled = prepared.compiled;
@@ -76,7 +76,7 @@ int RunTrack(const TrackOptions& o) {
   YAML::Node config = BuildConfig(o.config, ValidateTrackConfig);
   if (o.stop_on_fall) config["output"]["stop_on_fall"] = true;
   const control::TrackConfig tc = control::ReadTrackConfig(config);
-  const model::Clip clip = LoadClip(input, tc.character.unit, tc.character.up);
+  const model::Clip clip = LoadClip(input, tc.character.unit, tc.character.up, tc.character.translation_scale);
   for (const std::string& out : {o.output, o.report, o.frames_csv}) {
     if (!out.empty() && SameFile(input, out)) throw InputError(out, 0, "refusing to overwrite the input file");
   }
@@ -98,6 +98,7 @@ int RunTrack(const TrackOptions& o) {
   control::TrackResult result = control::Track(clip, config, hooks);
   if (show_progress && tc.tracker == control::TrackerKind::kSampling) std::cerr << "\n";
   model::BvhWriteOptions wo;
+  wo.translation_scale = clip.units.translation_scale;
   if (!clip.raw_channels.empty()) {
     wo.hint_channels = &clip.raw_channels;
     wo.hint_frame_time = clip.motion.frame_time;

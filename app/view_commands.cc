@@ -60,7 +60,7 @@ Source LoadSource(const SourceOptions& o) {
   Source s;
   s.config = BuildConfig(o.config, [](const YAML::Node& c, const std::string& src) { (void)control::ReadTrackConfig(c, src); });
   const control::TrackConfig tc = control::ReadTrackConfig(s.config);
-  model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up);
+  model::Clip clip = LoadClip(o.input, tc.character.unit, tc.character.up, tc.character.translation_scale);
   if (clip.motion.frames.empty()) throw InputError(clip.source, 0, "expected a motion with frames, got none");
   s.playback = std::make_unique<viewer::Playback>(std::move(clip), tc);
   if (!o.sim.empty()) s.playback->LoadSimMotion(LoadClip(o.sim, tc.character.unit, tc.character.up));

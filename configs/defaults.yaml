@@ -182,6 +182,10 @@ character:
   friction: 1.0              # ground and body sliding friction
   unit: ""                   # file length unit (m, cm, mm, inch, cmu); "": detect
   up: ""                     # file up axis (x, y, z); "": detect
+  translation_scale: auto    # factor for the root's translation channels: auto: where the root moves in
+                             #   other units than the OFFSETs (the stance feet slide; see the README),
+                             #   the factor under which the most frames have a still foot | a number (1:
+                             #   as written)
   still_joints: auto         # joints the motion never rotates: rigid (no DoFs; captured clips' helper and
                              #   mesh bones) | actuated | auto: rigid for frame data, actuated for keyframes
   motion_limits: 0           # deg; > 0: each DoF's role limits narrowed to the motion's own range plus this

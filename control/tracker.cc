@@ -487,6 +487,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   const double simulated = steps_done * dt;
   nlohmann::ordered_json& r = result.report;
   r["input"] = clip.source;
+  r["translation_scale"] = clip.units.translation_scale;
   r["status"] = status;
   r["diverged_time_s"] = diverged_time >= 0 ? nlohmann::ordered_json(diverged_time) : nlohmann::ordered_json(nullptr);
   r["frames"] = result.motion.num_frames();

@@ -449,6 +449,19 @@ Clip ReadBvh(std::istream& in, const std::string& source, const BvhReadOptions& 
     clip.units.name = options.unit;
     clip.units.detected = false;
   }
+  if (options.translation_scale) {
+    clip.units.translation_scale = *options.translation_scale;
+  } else {
+    const TranslationScaleFit fit = FitTranslationScale(clip.skeleton, clip.motion, clip.units.up_axis);
+    if (fit.confident) {
+      clip.units.translation_scale = fit.scale;
+      clip.warnings.push_back(fmt::format(
+          "{}: the root's translation is in other units than the OFFSETs: scaled by {:.4g}, a foot is still in {:.0f} % of "
+          "the frames (as written: {:.0f} %); character.translation_scale: 1 keeps it as written",
+          source, fit.scale, 100 * fit.still_scaled, 100 * fit.still_as_written));
+    }
+  }
+  if (clip.units.translation_scale != 1.0) ScaleRootTranslation(clip.units.translation_scale, &clip.motion);
   return clip;
 }
 
@@ -528,6 +541,7 @@ void WriteBvh(std::ostream& out, const Skeleton& skeleton, const BvhLayout& layo
   std::vector<double> values(nc), hint(nc, 0.0);
   const bool have_hints = options.hint_channels && !options.hint_channels->empty() && nc > 0;
   const size_t hint_frames = have_hints ? options.hint_channels->size() / nc : 0;
+  Posture scaled;
   for (size_t f = 0; f < motion.frames.size(); ++f) {
     if (have_hints) {
       const double t = f * motion.frame_time;
@@ -535,7 +549,11 @@ void WriteBvh(std::ostream& out, const Skeleton& skeleton, const BvhLayout& layo
       const size_t hf = std::min(hint_frames - 1, static_cast<size_t>(std::llround(t / ht)));
       for (int c = 0; c < nc; ++c) hint[c] = (*options.hint_channels)[hf * nc + c];
     }
-    PostureToChannels(skeleton, layout, motion.frames[f], &hint[0], values.data());
+    if (options.translation_scale != 1.0) {
+      scaled = motion.frames[f];
+      scaled.root_position /= options.translation_scale;
+    }
+    PostureToChannels(skeleton, layout, options.translation_scale != 1.0 ? scaled : motion.frames[f], &hint[0], values.data());
     if (!have_hints) hint = values;
     buf.clear();
     for (int c = 0; c < nc; ++c) {

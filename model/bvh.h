@@ -21,6 +21,9 @@ struct BvhReadOptions {
   std::string unit;
   // Up axis to assume (0 = X, 1 = Y, 2 = Z); nullopt: detect.
   std::optional<int> up_axis;
+  // Factor for the root's translation channels (1: as written); nullopt: FitTranslationScale's,
+  // where it is confident (a warning says so), else 1.
+  std::optional<double> translation_scale;
   // Refuse hierarchies with more joints than this before allocating for them.
   int max_joints = 10000;
   // Refuse nesting deeper than this.
@@ -44,6 +47,9 @@ struct BvhWriteOptions {
   double hint_frame_time = 0.0;
   // Significant digits for channel values.
   int precision = 10;
+  // The reader's Units::translation_scale: root positions are written divided by it, in the
+  // file's own translation units (so that an output replaces its input wherever that was used).
+  double translation_scale = 1.0;
 };
 
 // Writes `motion` on `skeleton` with `layout` (e.g. the input file's own hierarchy, names,

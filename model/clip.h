@@ -23,6 +23,9 @@ struct Units {
   bool detected = true;
   // Standing height used for the guess: extent along the up axis of the first posture, file units.
   double height = 0.0;
+  // The factor the root's translation channels were multiplied by to agree with the skeleton's
+  // offsets (1: as written; see FitTranslationScale).
+  double translation_scale = 1.0;
 };
 
 // Names a unit ("m", "cm", "mm", "inch", "cmu") as metres per unit; nullopt when unknown.
@@ -31,6 +34,29 @@ std::optional<double> MetresPerUnit(const std::string& name);
 // Guesses units from a posture's standing height: the up axis is Y or Z, whichever the posture
 // extends further along; the unit is the one in which the height is a plausible human height.
 Units DetectUnits(const Skeleton& skeleton, const Posture& posture);
+
+// How well a scale of the root's translation agrees with the skeleton's offsets. A file whose root
+// translation is in other units than its OFFSETs (re-exported with a scale on the bones only) has
+// feet that slide through every stance: the root moves k times too little for the legs. The fit
+// finds the k under which the most frames have a still foot.
+struct TranslationScaleFit {
+  double scale = 1.0;
+  // Fraction of frame steps in which some foot point moves slower than 0.1 body heights per
+  // second, with the translation as written and scaled by `scale`.
+  double still_as_written = 0.0;
+  double still_scaled = 0.0;
+  // True when `scale` is far from 1 (outside [0.5, 2]) and makes at least twice as many frames
+  // still, and 10 % of all frames more: then the file's own scale is the likelier mistake.
+  bool confident = false;
+};
+
+// Fits the root translation's scale over `motion` (its foot points: the points in the first frame's
+// lowest 12 % of its height along `up_axis`), searching 1/50 to 50. Needs 30 frames or more and a
+// root that moves; otherwise returns scale 1, not confident.
+TranslationScaleFit FitTranslationScale(const Skeleton& skeleton, const Motion& motion, int up_axis);
+
+// Multiplies every frame's root position by `scale` (about the origin).
+void ScaleRootTranslation(double scale, Motion* motion);
 
 // One BVH channel.
 enum class ChannelType { kXposition, kYposition, kZposition, kXrotation, kYrotation, kZrotation };

@@ -94,6 +94,9 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
   c.friction = NonNegative(node["friction"], f, "character.friction");
   c.unit = ReadString(node["unit"], f, "character.unit");
   c.up = ReadString(node["up"], f, "character.up");
+  if (const YAML::Node ts = node["translation_scale"]; ts && !(ts.IsScalar() && ts.Scalar() == "auto")) {
+    c.translation_scale = Positive(ts, f, "character.translation_scale");
+  }
   c.still_joints = ReadString(node["still_joints"], f, "character.still_joints");
   if (c.still_joints != "auto" && c.still_joints != "rigid" && c.still_joints != "actuated") {
     throw InputError(f, LineOf(node["still_joints"]), "expected character.still_joints auto, rigid or actuated, got '" + c.still_joints + "'");

@@ -61,6 +61,8 @@ struct CharacterConfig {
   double friction = 1.0;
   std::string unit;             // "" = detect
   std::string up;               // "" = detect
+  // Factor for the root's translation (model::BvhReadOptions::translation_scale); nullopt: auto.
+  std::optional<double> translation_scale;
   std::array<RoleParams, kNumRoles> roles{};
   std::vector<JointOverride> joints;
   // Joints the motion never rotates (every frame within kStillAngle of the rest rotation):

@@ -7,6 +7,7 @@
 
 #include "model/bvh.h"
 #include "model/error.h"
+#include "model/keyframe_io.h"
 #include "model/kinematics.h"
 #include "tests/test_support.h"
 
@@ -252,6 +253,60 @@ TEST(Bvh, AMillionJointsAreRefusedEarly) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("too many joints: more than 10000 are not supported"), std::string::npos) << e.what();
   }
+}
+
+TEST(Bvh, ARootTranslationInOtherUnitsThanTheOffsetsIsScaledToThem) {
+  // The keyframed walk (feet planted) written with its root moving 8 times too little: a file
+  // re-exported with a scale on its bones only. Its stance feet slide through every step.
+  const Clip walk = ReadMotionFile("configs/motions/walk.yaml");
+  const int up = walk.units.up_axis;
+  const TranslationScaleFit as_is = FitTranslationScale(walk.skeleton, walk.motion, up);
+  EXPECT_FALSE(as_is.confident);
+  EXPECT_NEAR(as_is.scale, 1.0, 0.02);
+  Motion shrunk = walk.motion;
+  ScaleRootTranslation(1.0 / 8, &shrunk);
+  const TranslationScaleFit fit = FitTranslationScale(walk.skeleton, shrunk, up);
+  EXPECT_TRUE(fit.confident);
+  EXPECT_NEAR(fit.scale, 8.0, 0.08);
+  EXPECT_GT(fit.still_scaled, fit.still_as_written + 0.3);
+
+  std::ostringstream text;
+  WriteBvh(text, walk.skeleton, walk.layout, shrunk);
+  const Clip read = Parse(text.str(), "shrunk.bvh");
+  EXPECT_DOUBLE_EQ(read.units.translation_scale, fit.scale);
+  ASSERT_EQ(read.warnings.size(), 1u);
+  EXPECT_EQ(read.warnings[0].rfind("shrunk.bvh: the root's translation is in other units than the OFFSETs: scaled by 7.99", 0), 0u) << read.warnings[0];
+  ASSERT_EQ(read.motion.num_frames(), walk.motion.num_frames());
+  for (int f = 0; f < walk.motion.num_frames(); f += 10) {
+    const Eigen::Vector3d& p = walk.motion.frames[f].root_position;
+    EXPECT_TRUE(NearVector(read.motion.frames[f].root_position, p, 0.01 * p.norm() + 1e-6)) << "frame " << f;
+  }
+  // Written back with the reader's scale, the file's own translation comes out.
+  std::ostringstream back;
+  BvhWriteOptions wo;
+  wo.translation_scale = read.units.translation_scale;
+  WriteBvh(back, read.skeleton, read.layout, read.motion, wo);
+  // Given a scale, the reader takes it and fits nothing.
+  BvhReadOptions keep;
+  keep.translation_scale = 1.0;
+  std::istringstream in(text.str()), in_back(back.str());
+  const Clip kept = ReadBvh(in, "shrunk.bvh", keep);
+  const Clip kept_back = ReadBvh(in_back, "back.bvh", keep);
+  ASSERT_EQ(kept_back.raw_channels.size(), kept.raw_channels.size());
+  int differ = 0;
+  for (size_t i = 0; i < kept.raw_channels.size(); ++i) {
+    differ += std::abs(kept_back.raw_channels[i] - kept.raw_channels[i]) > 1e-9 * std::max(1.0, std::abs(kept.raw_channels[i]));
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_TRUE(kept.warnings.empty());
+  EXPECT_EQ(kept.units.translation_scale, 1.0);
+  EXPECT_TRUE(NearVector(kept.motion.frames.back().root_position, shrunk.frames.back().root_position, 1e-6));
+  // The walk as it is keeps its translation.
+  std::ostringstream same;
+  WriteBvh(same, walk.skeleton, walk.layout, walk.motion);
+  const Clip consistent = Parse(same.str());
+  EXPECT_EQ(consistent.units.translation_scale, 1.0);
+  EXPECT_TRUE(consistent.warnings.empty());
 }
 
 }  // namespace

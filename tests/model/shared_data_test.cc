@@ -35,6 +35,31 @@ TEST(SharedData, UpAxisAndUnitsAreDetected) {
   EXPECT_EQ(ReadBvhFile(dir + "mass_run.bvh", o).units.metres_per_unit, 1.0);
 }
 
+TEST(SharedData, OnlyTheFileWithInconsistentScalesHasItsRootTranslationScaled) {
+  CHARSIM_REQUIRE_SHARED();
+  // rgbd_102_01cc's OFFSETs are about 9.5 times CMU's, its root translation still in CMU units
+  // (../shared/mocap/SOURCES.md). Every other file's translation agrees with its offsets.
+  std::vector<std::string> files = charsim::testing::TrainClips();
+  for (const std::string& e : charsim::testing::EdgeClips()) files.push_back(e);
+  int scaled = 0;
+  for (const std::string& path : files) {
+    Clip c;
+    try {
+      c = ReadBvhFile(path);
+    } catch (const InputError&) {
+      continue;  // the malformed edge files: EveryEdgeFileReadsOrFailsWithALocation
+    }
+    if (path.find("inconsistent_scale") != std::string::npos) {
+      EXPECT_GT(c.units.translation_scale, 8.5) << path;
+      EXPECT_LT(c.units.translation_scale, 10.5) << path;
+      ++scaled;
+    } else {
+      EXPECT_EQ(c.units.translation_scale, 1.0) << path;
+    }
+  }
+  EXPECT_EQ(scaled, 1);
+}
+
 TEST(SharedData, EveryEdgeFileReadsOrFailsWithALocation) {
   CHARSIM_REQUIRE_SHARED();
   for (const std::string& path : charsim::testing::EdgeClips()) {
@@ -66,6 +91,7 @@ TEST(SharedData, EveryClipRoundTripsThroughTheWriter) {
     BvhWriteOptions wo;
     wo.hint_channels = &c.raw_channels;
     wo.hint_frame_time = c.motion.frame_time;
+    wo.translation_scale = c.units.translation_scale;
     WriteBvh(out, c.skeleton, c.layout, c.motion, wo);
     std::istringstream in(out.str());
     const Clip back = ReadBvh(in, path + " (written)");
