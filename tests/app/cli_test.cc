@@ -3,6 +3,8 @@
 
 #include <filesystem>
 
+#include "model/bvh.h"
+#include "model/keyframe_io.h"
 #include "tests/test_support.h"
 
 namespace charsim {
@@ -82,6 +84,36 @@ TEST(Cli, TrackWritesBvhReportAndFramesAndIsDeterministic) {
   int files = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
   EXPECT_EQ(files, 6);
+}
+
+TEST(Cli, TrackWritesARescaledRootTranslationBackInTheFilesOwnUnits) {
+  // The keyframed walk written with its root moving 8 times too little for its OFFSETs.
+  charsim::testing::TempDir dir;
+  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
+  model::Motion shrunk = walk.motion;
+  model::ScaleRootTranslation(1.0 / 8, &shrunk);
+  model::WriteBvhFile(dir.file("shrunk.bvh"), walk.skeleton, walk.layout, shrunk);
+  std::string out;
+  // Root assistance keeps the body on the reference: this is about where the output puts it.
+  ASSERT_EQ(RunCommand(Cli() + " track " + dir.file("shrunk.bvh") + " --quiet --set control.assist.enabled=true -o " + dir.file("t.bvh") + " --report " + dir.file("r.json"), &out), 0) << out;
+  EXPECT_NE(out.find("the root's translation is in other units than the OFFSETs: scaled by 7.99"), std::string::npos) << out;
+  const std::string report = charsim::testing::ReadText(dir.file("r.json"));
+  EXPECT_NE(report.find("\"translation_scale\": 7.99"), std::string::npos) << report.substr(0, 400);
+  // Read as written, the output's root moves as the input's does: by 1/8 of the walk's.
+  model::BvhReadOptions as_written;
+  as_written.translation_scale = 1.0;
+  const model::Clip sim = model::ReadBvhFile(dir.file("t.bvh"), as_written);
+  ASSERT_EQ(sim.motion.num_frames(), shrunk.num_frames());
+  // (The body settles onto the ground by a few mm in the first step; 8 times less as written.)
+  EXPECT_TRUE(charsim::testing::NearVector(sim.motion.frames[0].root_position, shrunk.frames[0].root_position, 0.002));
+  const Eigen::Vector3d travel_in = shrunk.frames.back().root_position - shrunk.frames[0].root_position;
+  const Eigen::Vector3d travel_out = sim.motion.frames.back().root_position - sim.motion.frames[0].root_position;
+  EXPECT_GT(travel_in.norm(), 0.1);
+  EXPECT_NEAR(travel_out.norm(), travel_in.norm(), 0.1 * travel_in.norm());
+  // With the file's own scale kept, nothing is rescaled.
+  ASSERT_EQ(RunCommand(Cli() + " track " + dir.file("shrunk.bvh") + " --quiet --set character.translation_scale=1 -o " + dir.file("k.bvh") + " --report " + dir.file("k.json"), &out), 0) << out;
+  EXPECT_EQ(out.find("other units"), std::string::npos) << out;
+  EXPECT_NE(charsim::testing::ReadText(dir.file("k.json")).find("\"translation_scale\": 1.0"), std::string::npos);
 }
 
 }  // namespace
