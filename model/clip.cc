@@ -101,7 +101,7 @@ TranslationScaleFit FitTranslationScale(const Skeleton& skeleton, const Motion& 
     for (size_t i = 0; i < feet.size(); ++i) dq.push_back(cur[i] - prev[i]);
     std::swap(prev, cur);
   }
-  if (travel < 0.1 * height) return fit;  // the root stays put: nothing to scale
+  if (travel < 1e-6 * height) return fit;  // the root stays put: nothing to scale
   const double still = 0.1 * height * motion.frame_time * stride;
   const double still2 = still * still;
   const size_t steps = dr.size(), nfeet = feet.size();
@@ -118,8 +118,9 @@ TranslationScaleFit FitTranslationScale(const Skeleton& skeleton, const Motion& 
     if (still_steps) *still_steps = n;
     return c;
   };
-  constexpr int kGrid = 161;
-  const double log_lo = std::log(1.0 / 50), log_hi = std::log(50.0);
+  // 1/1000 to 1000 covers every pair of the usual units (mm, cm, inch, m, CMU's), a factor 1.05 apart.
+  constexpr int kGrid = 281;
+  const double log_lo = std::log(1e-3), log_hi = std::log(1e3);
   auto grid = [&](int i) { return std::exp(log_lo + (log_hi - log_lo) * i / (kGrid - 1)); };
   int best_i = 0;
   double best_c = cost(grid(0), nullptr);

@@ -51,7 +51,7 @@ struct TranslationScaleFit {
 };
 
 // Fits the root translation's scale over `motion` (its foot points: the points in the first frame's
-// lowest 12 % of its height along `up_axis`), searching 1/50 to 50. Needs 30 frames or more and a
+// lowest 12 % of its height along `up_axis`), searching 1/1000 to 1000. Needs 30 frames or more and a
 // root that moves; otherwise returns scale 1, not confident.
 TranslationScaleFit FitTranslationScale(const Skeleton& skeleton, const Motion& motion, int up_axis);
 

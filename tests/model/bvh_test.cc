@@ -270,6 +270,15 @@ TEST(Bvh, ARootTranslationInOtherUnitsThanTheOffsetsIsScaledToThem) {
   EXPECT_NEAR(fit.scale, 8.0, 0.08);
   EXPECT_GT(fit.still_scaled, fit.still_as_written + 0.3);
 
+  // Units a file may mix: a root in cm under OFFSETs in m, or in m under OFFSETs in mm.
+  for (const double k : {0.01, 1000.0}) {
+    Motion mixed = walk.motion;
+    ScaleRootTranslation(1.0 / k, &mixed);
+    const TranslationScaleFit f = FitTranslationScale(walk.skeleton, mixed, up);
+    EXPECT_TRUE(f.confident) << k;
+    EXPECT_NEAR(f.scale, k, 0.01 * k);
+  }
+
   std::ostringstream text;
   WriteBvh(text, walk.skeleton, walk.layout, shrunk);
   const Clip read = Parse(text.str(), "shrunk.bvh");
