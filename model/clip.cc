@@ -79,9 +79,17 @@ TranslationScaleFit FitTranslationScale(const Skeleton& skeleton, const Motion& 
     if (points[i][up_axis] < lo + 0.12 * height) feet.push_back(i);
   }
   if (feet.empty()) return fit;
+  // At most the 64 lowest (a skeleton of thousands of flat helper bones).
+  constexpr size_t kMaxFeet = 64;
+  if (feet.size() > kMaxFeet) {
+    std::stable_sort(feet.begin(), feet.end(), [&](int a, int b) { return points[a][up_axis] < points[b][up_axis]; });
+    feet.resize(kMaxFeet);
+  }
   // Per frame step: the root's displacement, and each foot point's displacement relative to the
-  // root. With the root scaled by k a foot moves k * dr + dq. Long clips are strided to 20 000 steps.
-  const int stride = std::max(1, (nf - 1) / 20000);
+  // root. With the root scaled by k a foot moves k * dr + dq. Long clips are strided to 20 000
+  // steps, and to 1 000 000 foot displacements (24 MB).
+  const int max_steps = std::min<int>(20000, 1000000 / static_cast<int>(feet.size()));
+  const int stride = std::max(1, (nf - 1 + max_steps - 1) / max_steps);
   std::vector<Eigen::Vector3d> dr, dq;
   std::vector<Eigen::Vector3d> prev(feet.size()), cur(feet.size());
   auto relative = [&](int f, std::vector<Eigen::Vector3d>* out) {
