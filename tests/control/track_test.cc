@@ -76,7 +76,7 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
                         "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
                         "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells",
-                        "treadmill_s", "treadmill_speed_m_s"}) {
+                        "treadmill_s", "treadmill_speed_m_s", "translation_scale"}) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
