@@ -90,6 +90,8 @@ control:
     cv: 0.3                  # m per m/s of COM velocity error (about sqrt(height / g): a capture point)
     max_shift: 0.25          # m, cap of the foot displacement
     max_angle: 0.5           # rad, cap per hip DoF
+    drift: 0                 # m per m of the COM's horizontal offset from the reference's: the swing foot
+                             #   lands that much farther its way, braking a body that landed off its mark back
     stance: height           # the reference's stance feet: height (within 3 cm of the ground) | held (within
                              #   2 cm of the foot's own lowest height over +-0.25 s: hovering mocap feet count)
                              #   | slow (within 3 cm and slower than 0.5 m/s: a walk's swing toe is that low)

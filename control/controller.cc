@@ -456,7 +456,7 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   const Leg& st = legs_[stance];
   const Vector3d com(d->subtree_com), vcom(d->subtree_linvel);
   const Vector3d foot(d->xpos + 3 * st.foot_body), foot_ref(ref.body_pos.data() + 3 * st.foot_body);
-  Vector3d shift = bc.cd * ((com - foot) - (ref.com - foot_ref)) + bc.cv * (vcom - ref.com_vel);
+  Vector3d shift = bc.cd * ((com - foot) - (ref.com - foot_ref)) + bc.cv * (vcom - ref.com_vel) + bc.drift * (com - ref.com);
   shift.z() = 0;
   if (shift.norm() > bc.max_shift) shift *= bc.max_shift / shift.norm();
   for (size_t i = 0; i < legs_.size(); ++i) {

@@ -151,7 +151,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   auto_on = c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics;
   c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");
   const std::pair<const char*, double*> balance_values[] = {{"cd", &c.balance.cd}, {"cv", &c.balance.cv}, {"max_shift", &c.balance.max_shift},
-                                                            {"max_angle", &c.balance.max_angle}};
+                                                            {"max_angle", &c.balance.max_angle}, {"drift", &c.balance.drift}};
   for (const auto& [key, dst] : balance_values) {
     *dst = ReadDouble(bn[key], f, std::string("control.balance.") + key);
     if (*dst < 0) throw InputError(f, LineOf(bn[key]), fmt::format("expected a non-negative control.balance.{}", key));

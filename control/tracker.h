@@ -73,6 +73,9 @@ struct BalanceConfig {
   double cd = 1.0, cv = 0.3;  // m/m, m/(m/s)
   double max_shift = 0.25;    // m
   double max_angle = 0.5;     // rad per hip DoF
+  // m per m of the COM's horizontal offset from the reference's COM (a body that landed off its
+  // mark): the swing foot lands that much farther the offset's way, braking the body back.
+  double drift = 0;
   // Which feet the reference stands on: by a fixed height (internal::kHoldHeight), by the
   // hover-tolerant "held" rule of the reference stream (RefStep::geom_held), or by the fixed
   // height and a horizontal speed under internal::kStanceSpeed (`slow`).

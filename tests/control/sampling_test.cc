@@ -471,6 +471,50 @@ Eigen::Vector3d ControlInTheAir(const std::string& motion, const std::vector<std
   return (com_vel() - v0) / (steps * m->opt.timestep);
 }
 
+TEST(Sampling, BalanceDriftLandsTheSwingFootTheOffsetsWay) {
+  // The walk's reference state moved 10 cm along +x (forward), then 0.2 s of control in the air
+  // (no ground, so no support: foot placement alone differs), with control.balance.drift 0.5 and
+  // 0: the swing foot placed the offset's way, relative to the root, to brake the body back.
+  const model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
+  auto feet_after = [&](double drift, long k0, int axis) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.tracker=sampling");
+    SetConfigValue(config, "sim.ground=false");
+    SetConfigValue(config, "control.balance.drift=" + std::to_string(drift));
+    const TrackConfig tc = ReadTrackConfig(config);
+    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+    const mjModel* m = compiled.model();
+    const int every = internal::ControlEvery(m, tc);
+    internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
+    internal::Controller controller(compiled, tc);
+    sim::MjDataPtr data(mj_makeData(m));
+    mjData* d = data.get();
+    internal::InitialState(m, stream.Next(k0), d);
+    d->qpos[axis] += 0.1;
+    for (long i = 0; i < 120L * every; ++i) {
+      mj_step1(m, d);
+      if (i % every == 0) controller.Apply(d, stream.Next(k0 + i / every), nullptr, nullptr);
+      mj_step2(m, d);
+    }
+    std::vector<Eigen::Vector3d> feet;
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body >= 0 && seg.role == sim::Role::kFoot) feet.push_back(Eigen::Vector3d(d->xpos + 3 * seg.body) - Eigen::Vector3d(d->qpos));
+    }
+    return feet;
+  };
+  // At 0.75 s and 1.25 s the reference stands on one foot: the swing foot goes the offset's way
+  // (and the stance foot the other, as the legs push apart in the air). At 0.5, 1.0 and 1.5 s it
+  // stands on both, and foot placement leaves them alone: not a bit differs.
+  for (const long k0 : {450L, 750L}) {
+    const std::vector<Eigen::Vector3d> without = feet_after(0.0, k0, 0), with = feet_after(0.5, k0, 0);
+    ASSERT_EQ(without.size(), 2u);
+    const double a = (with[0] - without[0]).x(), b = (with[1] - without[1]).x();
+    EXPECT_GT(std::max(a, b), 0.003) << k0;
+    EXPECT_LT(a * b, 0) << k0;
+  }
+  for (const long k0 : {300L, 600L, 900L}) EXPECT_EQ(feet_after(0.0, k0, 0), feet_after(0.5, k0, 0)) << k0;
+}
+
 TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   // In a belt's frame that accelerates at a (a belt speeding up), a body in the air gains a x t of
   // velocity on top of gravity's, whatever its joints do: the controller's torques are internal
