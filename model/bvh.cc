@@ -450,6 +450,9 @@ Clip ReadBvh(std::istream& in, const std::string& source, const BvhReadOptions& 
     clip.units.detected = false;
   }
   if (options.translation_scale) {
+    if (!(*options.translation_scale > 0) || !std::isfinite(*options.translation_scale)) {
+      throw InputError(fmt::format("expected a positive translation scale, got {}", *options.translation_scale));
+    }
     clip.units.translation_scale = *options.translation_scale;
   } else {
     const TranslationScaleFit fit = FitTranslationScale(clip.skeleton, clip.motion, clip.units.up_axis);
