@@ -4,6 +4,8 @@
 
 #include <filesystem>
 
+#include "model/bvh.h"
+#include "model/keyframe_io.h"
 #include "tests/test_support.h"
 
 namespace charsim {
@@ -66,6 +68,28 @@ TEST(Experiment, ABadKeyFailsBeforeAnyRun) {
   EXPECT_EQ(RunCommand(Cli() + " experiment " + dir.file("bad2.yaml") + " --out " + dir.file("o"), &out), 2);
   EXPECT_NE(out.find("unknown key 'sweeps' in the experiment (did you mean 'sweep'?)"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Cli() + " experiment " + dir.file("bad2.yaml") + " --shard 2/2", &out), 2);
+}
+
+TEST(Experiment, ARunsTranslationScaleIsTheOneItsConfigSets) {
+  // The keyframed walk with its root moving 8 times too little for its OFFSETs: auto scales it
+  // back, 1 keeps it, and each run writes its BVH in the file's own units.
+  charsim::testing::TempDir dir;
+  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
+  model::Motion shrunk = walk.motion;
+  model::ScaleRootTranslation(1.0 / 8, &shrunk);
+  model::WriteBvhFile(dir.file("shrunk.bvh"), walk.skeleton, walk.layout, shrunk);
+  WriteText(dir.file("exp.yaml"), "motions: [" + dir.file("shrunk.bvh") + "]\nbase:\n  set: {output.fps: 10, control.assist.enabled: true}\n"
+                                   "sweep:\n  character.translation_scale: [auto, 1]\n");
+  std::string out;
+  ASSERT_EQ(RunCommand(Cli() + " experiment " + dir.file("exp.yaml") + " --quiet --out " + dir.file("o"), &out), 0) << out;
+  for (const auto& [id, scale] : {std::pair<const char*, const char*>{"auto", "\"translation_scale\": 7.99"}, {"1", "\"translation_scale\": 1.0"}}) {
+    const std::string run = dir.file(std::string("o/shrunk__character.translation_scale=") + id + "__seed0");
+    EXPECT_NE(ReadText(run + "/report.json").find(scale), std::string::npos) << id;
+    model::BvhReadOptions as_written;
+    as_written.translation_scale = 1.0;
+    const model::Clip sim = model::ReadBvhFile(run + "/out.bvh", as_written);
+    EXPECT_NEAR(sim.motion.frames[0].root_position.y(), shrunk.frames[0].root_position.y(), 0.002) << id;
+  }
 }
 
 }  // namespace
