@@ -319,9 +319,7 @@ int RunExperiment(const Experiment& experiment, const ExperimentOptions& options
           }
         }
         model::BvhReadOptions read_options;
-        if (const YAML::Node ts = run.config["character"]["translation_scale"]; ts && ts.Scalar() != "auto") {
-          read_options.translation_scale = sim::ReadCharacterConfig(run.config["character"], run.id).translation_scale;
-        }
+        read_options.translation_scale = sim::ReadCharacterConfig(run.config["character"], run.id).translation_scale;
         const model::Clip clip = model::ReadMotionFile(run.motion, read_options);
         // Runs at once share the cores: each sampling search gets cores / jobs threads.
         control::TrackHooks hooks;

@@ -10,6 +10,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "model/bvh.h"
+#include "model/keyframe_io.h"
 #include "model/rotation.h"
 
 namespace charsim::testing {
@@ -105,6 +107,14 @@ std::string ReadText(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+model::Motion WriteShrunkWalk(const std::string& path) {
+  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
+  model::Motion shrunk = walk.motion;
+  model::ScaleRootTranslation(1.0 / 8, &shrunk);
+  model::WriteBvhFile(path, walk.skeleton, walk.layout, shrunk);
+  return shrunk;
 }
 
 }  // namespace charsim::testing

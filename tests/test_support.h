@@ -70,4 +70,8 @@ class TempDir {
 void WriteText(const std::string& path, const std::string& text);
 std::string ReadText(const std::string& path);
 
+// Writes the embedded keyframed walk to `path` as BVH with its root moving 8 times too little for
+// its OFFSETs (a file re-exported with a scale on its bones only). Returns the motion written.
+model::Motion WriteShrunkWalk(const std::string& path);
+
 }  // namespace charsim::testing

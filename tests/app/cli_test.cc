@@ -4,7 +4,6 @@
 #include <filesystem>
 
 #include "model/bvh.h"
-#include "model/keyframe_io.h"
 #include "tests/test_support.h"
 
 namespace charsim {
@@ -87,12 +86,8 @@ TEST(Cli, TrackWritesBvhReportAndFramesAndIsDeterministic) {
 }
 
 TEST(Cli, TrackWritesARescaledRootTranslationBackInTheFilesOwnUnits) {
-  // The keyframed walk written with its root moving 8 times too little for its OFFSETs.
   charsim::testing::TempDir dir;
-  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
-  model::Motion shrunk = walk.motion;
-  model::ScaleRootTranslation(1.0 / 8, &shrunk);
-  model::WriteBvhFile(dir.file("shrunk.bvh"), walk.skeleton, walk.layout, shrunk);
+  const model::Motion shrunk = charsim::testing::WriteShrunkWalk(dir.file("shrunk.bvh"));
   std::string out;
   // Root assistance keeps the body on the reference: this is about where the output puts it.
   ASSERT_EQ(RunCommand(Cli() + " track " + dir.file("shrunk.bvh") + " --quiet --set control.assist.enabled=true -o " + dir.file("t.bvh") + " --report " + dir.file("r.json"), &out), 0) << out;

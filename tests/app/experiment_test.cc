@@ -5,7 +5,6 @@
 #include <filesystem>
 
 #include "model/bvh.h"
-#include "model/keyframe_io.h"
 #include "tests/test_support.h"
 
 namespace charsim {
@@ -74,10 +73,7 @@ TEST(Experiment, ARunsTranslationScaleIsTheOneItsConfigSets) {
   // The keyframed walk with its root moving 8 times too little for its OFFSETs: auto scales it
   // back, 1 keeps it, and each run writes its BVH in the file's own units.
   charsim::testing::TempDir dir;
-  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
-  model::Motion shrunk = walk.motion;
-  model::ScaleRootTranslation(1.0 / 8, &shrunk);
-  model::WriteBvhFile(dir.file("shrunk.bvh"), walk.skeleton, walk.layout, shrunk);
+  const model::Motion shrunk = charsim::testing::WriteShrunkWalk(dir.file("shrunk.bvh"));
   WriteText(dir.file("exp.yaml"), "motions: [" + dir.file("shrunk.bvh") + "]\nbase:\n  set: {output.fps: 10, control.assist.enabled: true}\n"
                                    "sweep:\n  character.translation_scale: [auto, 1]\n");
   std::string out;
