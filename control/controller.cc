@@ -1,6 +1,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "control/internal.h"
@@ -54,15 +55,17 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
   for (auto& g : grid_q_) g.resize(m_->nq);
   for (auto& g : grid_v_) g.resize(m_->nv);
   com_q_.resize(m_->nq);
-  if (!for_id_law_) return;
-  step_.geom_held.assign(m_->ngeom, 0);
-  step_.a_smooth.resize(m_->nv);
-  qc_.resize(m_->nq);
-  for (int i = 0; i < 2; ++i) {
-    qa_[i].resize(m_->nq);
-    va_[i].resize(m_->nv);
+  if (for_id_law_) {
+    step_.geom_held.assign(m_->ngeom, 0);
+    step_.a_smooth.resize(m_->nv);
+    qc_.resize(m_->nq);
+    for (int i = 0; i < 2; ++i) {
+      qa_[i].resize(m_->nq);
+      va_[i].resize(m_->nv);
+    }
   }
-  // The geoms' lowest heights at every geometry refresh of the clip, for the held flags.
+  // The geoms' lowest heights at every geometry refresh of the clip, for the held flags and the
+  // touchdowns ahead (down_grid).
   const double every = kGeometryEvery * control_dt;
   const long n = static_cast<long>(std::ceil(std::max(0.0, clip.duration() - t0) / every)) + 2;
   low_grid_.resize(n);
@@ -77,6 +80,12 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
     low_grid_[i].resize(m_->ngeom);
     for (int g = 0; g < m_->ngeom; ++g) low_grid_[i][g] = compiled.GeomHeightAboveSupport(rd, g);
   }
+  auto down = std::make_shared<std::vector<std::vector<char>>>(n);
+  for (long i = 0; i < n; ++i) {
+    (*down)[i].resize(m_->ngeom);
+    for (int g = 0; g < m_->ngeom; ++g) (*down)[i][g] = low_grid_[i][g] <= kHoldHeight;
+  }
+  step_.down_grid = std::move(down);
 }
 
 void ReferenceStream::HeldFlags(long refresh) {
@@ -169,6 +178,7 @@ const RefStep& ReferenceStream::Next(long k) {
       geom_xy_[2 * g + 1] = y;
     }
     geom_k_ = k;
+    step_.refresh = std::min(k / kGeometryEvery, static_cast<long>(step_.down_grid->size()) - 1);
     if (for_id_law_) HeldFlags(k / kGeometryEvery);
     std::copy(rd->xpos, rd->xpos + 3 * m_->nbody, step_.body_pos.begin());
     std::copy(rd->xquat, rd->xquat + 4 * m_->nbody, step_.body_quat.begin());
@@ -439,6 +449,46 @@ void Controller::PlaceSwingFeet(mjData* d, const RefStep& ref) {
   }
 }
 
+long Controller::TouchdownIn(const Leg& leg, const RefStep& ref) const {
+  // The first refresh after this one at which the leg has a geom down and had none the refresh
+  // before, within kLandingHorizon.
+  const auto& grid = *ref.down_grid;
+  const long n = static_cast<long>(grid.size());
+  const long horizon = std::lround(kLandingHorizon * config_.rate / kGeometryEvery);
+  auto down = [&](long j) {
+    for (int g : leg.foot_geoms) {
+      if (grid[j][g]) return true;
+    }
+    return false;
+  };
+  bool was_down = down(ref.refresh);
+  for (long j = ref.refresh + 1; j < n && j <= ref.refresh + horizon; ++j) {
+    const bool is_down = down(j);
+    if (is_down && !was_down) return j - ref.refresh;
+    was_down = is_down;
+  }
+  return std::numeric_limits<long>::max();
+}
+
+void Controller::ShiftFoot(mjData* d, const Leg& leg, const Vector3d& shift) {
+  const mjModel* m = m_;
+  const Vector3d hip(d->xpos + 3 * leg.thigh_body), foot(d->xpos + 3 * leg.foot_body);
+  const Vector3d r = foot - hip;
+  if (r.squaredNorm() < 1e-6) return;
+  // The leg's rotation (world) that moves the foot by `shift`, then the hip DoFs that make it.
+  const Vector3d omega = r.cross(shift) / r.squaredNorm();
+  mj_jac(m, d, jacp_.data(), jacr_.data(), d->xpos + 3 * leg.thigh_body, leg.thigh_body);
+  const int n = static_cast<int>(leg.hip_dofs.size());
+  Eigen::MatrixXd A(3, n);
+  for (int c = 0; c < n; ++c) {
+    for (int k = 0; k < 3; ++k) A(k, c) = jacr_[k * m->nv + leg.hip_dofs[c]];
+  }
+  const Eigen::Matrix3d AAt = A * A.transpose() + 1e-6 * Eigen::Matrix3d::Identity();
+  const Eigen::VectorXd dq = A.transpose() * AAt.ldlt().solve(omega);
+  const double max_angle = config_.balance.max_angle;
+  for (int c = 0; c < n; ++c) perr_[leg.hip_dofs[c]] -= std::clamp(dq[c], -max_angle, max_angle);
+}
+
 void Controller::AddBalance(mjData* d, const RefStep& ref) {
   const mjModel* m = m_;
   const BalanceConfig& bc = config_.balance;
@@ -451,31 +501,45 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
       ++n_stance;
     }
   }
-  if (n_stance != 1 || legs_.size() < 2) return;
-  mj_subtreeVel(m, d);
+  if (legs_.size() < 2) return;
+  auto capped = [&](Vector3d shift) {
+    shift.z() = 0;
+    if (shift.norm() > bc.max_shift) shift *= bc.max_shift / shift.norm();
+    return shift;
+  };
+  if (n_stance == 0 && bc.flight && ref.down_grid) {
+    // A jump's flight: the reference's centre of mass falls freely (not a walk's frames whose
+    // hovering feet are all above kHoldHeight) and it lands on two feet or more, within
+    // kLandTogether of each other. Those feet move by the capture-point rule on the velocity error
+    // alone (no stance foot to measure from). A run's or a hop's landing on one foot is left alone:
+    // placed in the air that foot cost mass_run 0.100 -> 0.125 m and a cut of CMU 01_01 0.094 ->
+    // 0.145 m (the README's twenty-first session).
+    if (ref.com_accel.z() - ref.frame_accel.z() > -kFlightAccel * -m->opt.gravity[2]) return;
+    std::vector<long>& t = touchdown_;
+    t.resize(legs_.size());
+    long first = std::numeric_limits<long>::max();
+    for (size_t i = 0; i < legs_.size(); ++i) first = std::min(first, t[i] = TouchdownIn(legs_[i], ref));
+    if (first == std::numeric_limits<long>::max()) return;
+    const long together = std::lround(kLandTogether * config_.rate / kGeometryEvery);
+    int landing = 0;
+    for (size_t i = 0; i < legs_.size(); ++i) landing += t[i] <= first + together;
+    if (landing < 2) return;
+    mj_subtreeVel(m, d);
+    const Vector3d com(d->subtree_com), vcom(d->subtree_linvel);
+    const Vector3d shift = capped(bc.cv * (vcom - ref.com_vel) + bc.drift * (com - ref.com));
+    for (size_t i = 0; i < legs_.size(); ++i) {
+      if (t[i] <= first + together) ShiftFoot(d, legs_[i], shift);
+    }
+    return;
+  }
+  if (n_stance != 1) return;
   const Leg& st = legs_[stance];
+  mj_subtreeVel(m, d);
   const Vector3d com(d->subtree_com), vcom(d->subtree_linvel);
   const Vector3d foot(d->xpos + 3 * st.foot_body), foot_ref(ref.body_pos.data() + 3 * st.foot_body);
-  Vector3d shift = bc.cd * ((com - foot) - (ref.com - foot_ref)) + bc.cv * (vcom - ref.com_vel) + bc.drift * (com - ref.com);
-  shift.z() = 0;
-  if (shift.norm() > bc.max_shift) shift *= bc.max_shift / shift.norm();
+  const Vector3d shift = capped(bc.cd * ((com - foot) - (ref.com - foot_ref)) + bc.cv * (vcom - ref.com_vel) + bc.drift * (com - ref.com));
   for (size_t i = 0; i < legs_.size(); ++i) {
-    if (static_cast<int>(i) == stance) continue;
-    const Leg& sw = legs_[i];
-    const Vector3d hip(d->xpos + 3 * sw.thigh_body), swing_foot(d->xpos + 3 * sw.foot_body);
-    const Vector3d r = swing_foot - hip;
-    if (r.squaredNorm() < 1e-6) continue;
-    // The leg's rotation (world) that moves the foot by `shift`, then the hip DoFs that make it.
-    const Vector3d omega = r.cross(shift) / r.squaredNorm();
-    mj_jac(m, d, jacp_.data(), jacr_.data(), d->xpos + 3 * sw.thigh_body, sw.thigh_body);
-    const int n = static_cast<int>(sw.hip_dofs.size());
-    Eigen::MatrixXd A(3, n);
-    for (int c = 0; c < n; ++c) {
-      for (int k = 0; k < 3; ++k) A(k, c) = jacr_[k * m->nv + sw.hip_dofs[c]];
-    }
-    const Eigen::Matrix3d AAt = A * A.transpose() + 1e-6 * Eigen::Matrix3d::Identity();
-    const Eigen::VectorXd dq = A.transpose() * AAt.ldlt().solve(omega);
-    for (int c = 0; c < n; ++c) perr_[sw.hip_dofs[c]] -= std::clamp(dq[c], -bc.max_angle, bc.max_angle);
+    if (static_cast<int>(i) != stance) ShiftFoot(d, legs_[i], shift);
   }
 }
 

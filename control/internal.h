@@ -32,6 +32,12 @@ inline constexpr int kGeometryEvery = 8;
 inline constexpr double kComAccelStep = 0.05;  // s
 
 inline constexpr double kHeldWindow = 0.25;    // s
+// control.balance.flight: touchdowns are looked for this far ahead (s); feet landing within
+// kLandTogether (s) of the first land together; the reference is in a ballistic flight when its
+// centre of mass accelerates down at more than kFlightAccel of gravity.
+inline constexpr double kLandingHorizon = 1.0;
+inline constexpr double kLandTogether = 0.05;
+inline constexpr double kFlightAccel = 0.6;
 // A held foot whose reference sole is tilted less than this (rad) is asked to lie flat.
 inline constexpr double kFlatTilt = 0.35;
 // The id law's reference acceleration: a central second difference over +-this (s).
@@ -55,6 +61,11 @@ struct RefStep {
   // Horizontal speed of each geom's centre (ngeom, m/s), over the last kGeometryEvery control steps
   // (0 at the first refresh).
   std::vector<double> geom_speed;
+  // Per geometry refresh over the whole clip (row: refresh, then ngeom flags): whether the reference
+  // has each geom within kHoldHeight of the ground, shared by every step of a stream, and this
+  // step's row (foot placement looks ahead to the next touchdown: control.balance.landing).
+  std::shared_ptr<const std::vector<std::vector<char>>> down_grid;
+  long refresh = 0;
   std::vector<double> body_pos;   // world position of each body (3 nbody)
   std::vector<double> body_quat;  // world orientation of each body (4 nbody, w x y z)
   Eigen::Vector3d com = Eigen::Vector3d::Zero();      // whole-body centre of mass
@@ -236,7 +247,13 @@ class Controller {
     int thigh_body = -1, foot_body = -1;
     std::vector<int> hip_dofs, foot_geoms;
   };
+  // Geometry refreshes from ref's to the leg's next touchdown in the reference (LONG_MAX: none
+  // within kLandingHorizon).
+  long TouchdownIn(const Leg& leg, const RefStep& ref) const;
+  // Turns the leg's hip targets so that its foot moves by `shift` (world, m).
+  void ShiftFoot(mjData* d, const Leg& leg, const Eigen::Vector3d& shift);
   std::vector<Leg> legs_;
+  std::vector<long> touchdown_;  // scratch: per leg, TouchdownIn
   std::vector<Eigen::Vector3d> support_points_;
  public:
   // DoFs whose targets a correction may move, in order (set by the sampling tracker).

@@ -162,6 +162,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     return v == "held" ? BalanceConfig::Stance::kHeld : v == "slow" ? BalanceConfig::Stance::kSlow : BalanceConfig::Stance::kHeight;
   };
   c.balance.stance = read_stance(bn["stance"], "control.balance.stance");
+  c.balance.flight = ReadBool(bn["flight"], f, "control.balance.flight");
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };

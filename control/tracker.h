@@ -80,6 +80,9 @@ struct BalanceConfig {
   // hover-tolerant "held" rule of the reference stream (RefStep::geom_held), or by the fixed
   // height and a horizontal speed under internal::kStanceSpeed (`slow`).
   enum class Stance { kHeight, kHeld, kSlow } stance = Stance::kHeight;
+  // Also in a jump's flight (the reference's centre of mass falling freely, no foot down, and two
+  // feet landing together): the landing feet are placed by the velocity error (cv) alone.
+  bool flight = false;
 };
 
 // The sampling tracker (`control.sampling` in defaults.yaml).

@@ -515,6 +515,85 @@ TEST(Sampling, BalanceDriftLandsTheSwingFootTheOffsetsWay) {
   for (const long k0 : {300L, 600L, 900L}) EXPECT_EQ(feet_after(0.0, k0, 0), feet_after(0.5, k0, 0)) << k0;
 }
 
+// The standing posture's vertical jumps: 0.2 s on the ground, then 0.4 s of ballistic flight
+// (0.2 m high), every 0.6 s.
+Eigen::Vector3d JumpOffset(double t) {
+  const double g = 9.81, p = std::fmod(t, 0.6) - 0.2;
+  return Eigen::Vector3d(0, 0, p > 0 ? g * 0.2 * p - 0.5 * g * p * p : 0.0);
+}
+
+TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
+  // The simulated body given 0.5 m/s more forward velocity than the reference, then 0.1 s of
+  // control in the air (no ground) from a state of the reference, with control.balance.flight and
+  // without. In a jump's flight (the standing posture jumping: it lands on both feet) both feet
+  // move forward relative to the root, as the capture point does. Not a bit differs on the ground
+  // (both feet down), hovering before a slow descent (no foot down and a touchdown ahead, but no
+  // free fall), or in a flight that lands on one foot (the walk's posture at 0.8 s, its swing
+  // knee bent 90°, jumping the same way: a hop's or a run's landing).
+  const double g = 9.81;
+  const model::Clip jump = testing::MovedStand(2.0, JumpOffset);
+  // 10 cm up, then lowered onto the floor at 0.2 m/s from 0.5 s.
+  const model::Clip hover = testing::MovedStand(2.0, [](double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); });
+  auto track_config = [](bool flight) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.tracker=sampling");
+    SetConfigValue(config, "sim.ground=false");
+    SetConfigValue(config, "character.still_joints=actuated");  // a held posture's hips still move
+    SetConfigValue(config, std::string("control.balance.flight=") + (flight ? "true" : "false"));
+    return ReadTrackConfig(config);
+  };
+  model::Clip hop = model::ReadMotionFile("configs/motions/walk.yaml");
+  {
+    const sim::CompiledModel c = CompileForTrack(hop, track_config(false));
+    model::Posture one_leg;
+    hop.Sample(0.8, &one_leg);
+    // The swing shank (the right foot is up at 0.8 s) turned 90° about the knee: that foot is
+    // then at knee height, far from landing.
+    Eigen::Quaterniond& knee = one_leg.joint_rotations[hop.skeleton.FindJoint("RightLeg").value()];
+    knee = knee * Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()));
+    hop.keyframes.reset();
+    hop.motion.frame_time = 1.0 / 60;
+    hop.motion.frames.clear();
+    for (int k = 0; k <= 120; ++k) {
+      model::Posture p = one_leg;
+      p.root_position += c.R_WF().transpose() * JumpOffset(k / 60.0) / c.scale();
+      hop.motion.frames.push_back(p);
+    }
+  }
+  auto feet_after = [&](const model::Clip& clip, bool flight, double t0) {
+    const TrackConfig tc = track_config(flight);
+    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+    const mjModel* m = compiled.model();
+    const int every = internal::ControlEvery(m, tc);
+    internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
+    internal::Controller controller(compiled, tc);
+    sim::MjDataPtr data(mj_makeData(m));
+    mjData* d = data.get();
+    const long k0 = std::lround(t0 * tc.rate);
+    for (long k = 0; k < k0; ++k) stream.Next(k);
+    const internal::RefStep& start = stream.Next(k0);
+    if (&clip != &hover && t0 > 0.25 && t0 < 0.55) EXPECT_NEAR(start.com_accel.z(), -g, 0.2);
+    internal::InitialState(m, start, d);
+    d->qvel[0] += 0.5;
+    for (long i = 0; i < 60L * every; ++i) {
+      mj_step1(m, d);
+      if (i % every == 0) controller.Apply(d, stream.Next(k0 + i / every), nullptr, nullptr);
+      mj_step2(m, d);
+    }
+    std::vector<Eigen::Vector3d> feet;
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body >= 0 && seg.role == sim::Role::kFoot) feet.push_back(Eigen::Vector3d(d->xpos + 3 * seg.body) - Eigen::Vector3d(d->qpos));
+    }
+    return feet;
+  };
+  const std::vector<Eigen::Vector3d> without = feet_after(jump, false, 0.3), with = feet_after(jump, true, 0.3);
+  ASSERT_EQ(without.size(), 2u);
+  for (int i = 0; i < 2; ++i) EXPECT_GT((with[i] - without[i]).x(), 0.01) << i;
+  EXPECT_EQ(feet_after(jump, false, 0.05), feet_after(jump, true, 0.05));
+  EXPECT_EQ(feet_after(hover, false, 0.3), feet_after(hover, true, 0.3));
+  EXPECT_EQ(feet_after(hop, false, 0.3), feet_after(hop, true, 0.3));
+}
+
 TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   // In a belt's frame that accelerates at a (a belt speeding up), a body in the air gains a x t of
   // velocity on top of gravity's, whatever its joints do: the controller's torques are internal
