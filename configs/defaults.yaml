@@ -95,7 +95,7 @@ control:
     stance: height           # the reference's stance feet: height (within 3 cm of the ground) | held (within
                              #   2 cm of the foot's own lowest height over +-0.25 s: hovering mocap feet count)
                              #   | slow (within 3 cm and slower than 0.5 m/s: a walk's swing toe is that low)
-    flight: false            # also in a jump's flight (no foot down, the reference's centre of mass falling
+    flight: true             # also in a jump's flight (no foot down, the reference's centre of mass falling
                              #   freely, both feet landing together): the landing feet, by the cv term alone
   id:                        # control.tracker: id, and the sampling tracker's base `id`: desired
                              #   accelerations a_ref - omega² e - 2 zeta omega ė, realised by joint

@@ -82,7 +82,7 @@ struct BalanceConfig {
   enum class Stance { kHeight, kHeld, kSlow } stance = Stance::kHeight;
   // Also in a jump's flight (the reference's centre of mass falling freely, no foot down, and two
   // feet landing together): the landing feet are placed by the velocity error (cv) alone.
-  bool flight = false;
+  bool flight = true;
 };
 
 // The sampling tracker (`control.sampling` in defaults.yaml).
