@@ -471,6 +471,34 @@ Eigen::Vector3d ControlInTheAir(const std::string& motion, const std::vector<std
   return (com_vel() - v0) / (steps * m->opt.timestep);
 }
 
+// The feet's positions relative to the root after `steps` control steps in the air from the
+// reference's state at control step k0 (the stream run up to it in order), changed by `perturb`
+// first.
+std::vector<Eigen::Vector3d> FeetAfterControl(const model::Clip& clip, const TrackConfig& tc, long k0, long steps,
+                                              const std::function<void(mjData*, const internal::RefStep&)>& perturb) {
+  const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+  const mjModel* m = compiled.model();
+  const int every = internal::ControlEvery(m, tc);
+  internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
+  internal::Controller controller(compiled, tc);
+  sim::MjDataPtr data(mj_makeData(m));
+  mjData* d = data.get();
+  for (long k = 0; k < k0; ++k) stream.Next(k);
+  const internal::RefStep& start = stream.Next(k0);
+  internal::InitialState(m, start, d);
+  perturb(d, start);
+  for (long i = 0; i < steps * every; ++i) {
+    mj_step1(m, d);
+    if (i % every == 0) controller.Apply(d, stream.Next(k0 + i / every), nullptr, nullptr);
+    mj_step2(m, d);
+  }
+  std::vector<Eigen::Vector3d> feet;
+  for (const sim::SegmentInfo& seg : compiled.segments()) {
+    if (seg.body >= 0 && seg.role == sim::Role::kFoot) feet.push_back(Eigen::Vector3d(d->xpos + 3 * seg.body) - Eigen::Vector3d(d->qpos));
+  }
+  return feet;
+}
+
 TEST(Sampling, BalanceDriftLandsTheSwingFootTheOffsetsWay) {
   // The walk's reference state moved 10 cm along +x (forward), then 0.2 s of control in the air
   // (no ground, so no support: foot placement alone differs), with control.balance.drift 0.5 and
@@ -481,26 +509,7 @@ TEST(Sampling, BalanceDriftLandsTheSwingFootTheOffsetsWay) {
     SetConfigValue(config, "control.tracker=sampling");
     SetConfigValue(config, "sim.ground=false");
     SetConfigValue(config, "control.balance.drift=" + std::to_string(drift));
-    const TrackConfig tc = ReadTrackConfig(config);
-    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
-    const mjModel* m = compiled.model();
-    const int every = internal::ControlEvery(m, tc);
-    internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
-    internal::Controller controller(compiled, tc);
-    sim::MjDataPtr data(mj_makeData(m));
-    mjData* d = data.get();
-    internal::InitialState(m, stream.Next(k0), d);
-    d->qpos[axis] += 0.1;
-    for (long i = 0; i < 120L * every; ++i) {
-      mj_step1(m, d);
-      if (i % every == 0) controller.Apply(d, stream.Next(k0 + i / every), nullptr, nullptr);
-      mj_step2(m, d);
-    }
-    std::vector<Eigen::Vector3d> feet;
-    for (const sim::SegmentInfo& seg : compiled.segments()) {
-      if (seg.body >= 0 && seg.role == sim::Role::kFoot) feet.push_back(Eigen::Vector3d(d->xpos + 3 * seg.body) - Eigen::Vector3d(d->qpos));
-    }
-    return feet;
+    return FeetAfterControl(clip, ReadTrackConfig(config), k0, 120, [&](mjData* d, const internal::RefStep&) { d->qpos[axis] += 0.1; });
   };
   // At 0.75 s and 1.25 s the reference stands on one foot: the swing foot goes the offset's way
   // (and the stance foot the other, as the legs push apart in the air). At 0.5, 1.0 and 1.5 s it
@@ -562,29 +571,10 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   }
   auto feet_after = [&](const model::Clip& clip, bool flight, double t0) {
     const TrackConfig tc = track_config(flight);
-    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
-    const mjModel* m = compiled.model();
-    const int every = internal::ControlEvery(m, tc);
-    internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
-    internal::Controller controller(compiled, tc);
-    sim::MjDataPtr data(mj_makeData(m));
-    mjData* d = data.get();
-    const long k0 = std::lround(t0 * tc.rate);
-    for (long k = 0; k < k0; ++k) stream.Next(k);
-    const internal::RefStep& start = stream.Next(k0);
-    if (&clip != &hover && t0 > 0.25 && t0 < 0.55) EXPECT_NEAR(start.com_accel.z(), -g, 0.2);
-    internal::InitialState(m, start, d);
-    d->qvel[0] += 0.5;
-    for (long i = 0; i < 60L * every; ++i) {
-      mj_step1(m, d);
-      if (i % every == 0) controller.Apply(d, stream.Next(k0 + i / every), nullptr, nullptr);
-      mj_step2(m, d);
-    }
-    std::vector<Eigen::Vector3d> feet;
-    for (const sim::SegmentInfo& seg : compiled.segments()) {
-      if (seg.body >= 0 && seg.role == sim::Role::kFoot) feet.push_back(Eigen::Vector3d(d->xpos + 3 * seg.body) - Eigen::Vector3d(d->qpos));
-    }
-    return feet;
+    return FeetAfterControl(clip, tc, std::lround(t0 * tc.rate), 60, [&](mjData* d, const internal::RefStep& start) {
+      if (&clip != &hover && t0 > 0.25 && t0 < 0.55) EXPECT_NEAR(start.com_accel.z(), -g, 0.2);
+      d->qvel[0] += 0.5;
+    });
   };
   const std::vector<Eigen::Vector3d> without = feet_after(jump, false, 0.3), with = feet_after(jump, true, 0.3);
   ASSERT_EQ(without.size(), 2u);
