@@ -86,6 +86,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
     for (int g = 0; g < m_->ngeom; ++g) (*down)[i][g] = low_grid_[i][g] <= kHoldHeight;
   }
   step_.down_grid = std::move(down);
+  if (!for_id_law_) low_grid_ = {};  // only the held flags read the heights again
 }
 
 void ReferenceStream::HeldFlags(long refresh) {

@@ -63,7 +63,8 @@ struct RefStep {
   std::vector<double> geom_speed;
   // Per geometry refresh over the whole clip (row: refresh, then ngeom flags): whether the reference
   // has each geom within kHoldHeight of the ground, shared by every step of a stream, and this
-  // step's row (foot placement looks ahead to the next touchdown: control.balance.landing).
+  // step's row (foot placement in a jump's flight looks ahead to the touchdowns:
+  // control.balance.flight).
   std::shared_ptr<const std::vector<std::vector<char>>> down_grid;
   long refresh = 0;
   std::vector<double> body_pos;   // world position of each body (3 nbody)
@@ -104,7 +105,7 @@ class ReferenceStream {
   std::vector<double> grid_q_[3], grid_v_[2];
   long grid_k_ = -1;
   sim::MjDataPtr ref_data_;
-  std::vector<std::vector<double>> low_grid_;  // per geometry refresh over the clip: geom_low
+  std::vector<std::vector<double>> low_grid_;  // per geometry refresh over the clip: geom_low (the id law's streams)
   std::vector<double> geom_xy_;                 // geom centres at the last refresh (2 ngeom)
   long geom_k_ = -1;                            // the last refresh's control step
   void HeldFlags(long refresh);
