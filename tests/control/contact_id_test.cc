@@ -125,7 +125,7 @@ TEST(ContactId, StandingTorquesHoldTheBodyWithTheGroundCarryingItsWeight) {
   const int ground = mj_name2id(m, mjOBJ_GEOM, "ground");
   // Standing still in the world, and in a frame accelerating at `a` (a belt speeding up: every
   // body feels m a at its centre of mass, qfrc_field), where friction must hold the body.
-  for (const Eigen::Vector3d a : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1.0, -0.5, 0)}) {
+  for (const Eigen::Vector3d& a : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1.0, -0.5, 0)}) {
     SCOPED_TRACE(a.transpose());
     sim::MjDataPtr probe(mj_makeData(m));
     mj_copyData(probe.get(), m, d);
@@ -151,7 +151,9 @@ TEST(ContactId, StandingTorquesHoldTheBodyWithTheGroundCarryingItsWeight) {
       for (int c = 0; c < jd.count; ++c) probe->ctrl[jd.actuator_adr + c] = tau[jd.dof_adr + c];
     }
     mj_forward(m, probe.get());
-    if (a.isZero()) EXPECT_LT(Eigen::Map<const Eigen::VectorXd>(probe->qacc, m->nv).cwiseAbs().maxCoeff(), 0.5);
+    if (a.isZero()) {
+      EXPECT_LT(Eigen::Map<const Eigen::VectorXd>(probe->qacc, m->nv).cwiseAbs().maxCoeff(), 0.5);
+    }
     EXPECT_LT(Eigen::Map<const Eigen::Vector3d>(probe->qacc).norm(), 0.3);
     Eigen::Vector3d ground_force = Eigen::Vector3d::Zero();
     for (int c = 0; c < probe->ncon; ++c) {
