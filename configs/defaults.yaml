@@ -149,6 +149,9 @@ control:
                              #   the reference's, relative to the root) passes this is backed up as if
                              #   every sample fell, from a budget of its own; 0: only falls back up
     max_lost_backtracks: 40  # per clip, whatever its length: the lost poses' budget
+    escalate_pose: 0         # m: a window starting where the last window's pose error (lost_pose's
+                             #   measure) passed this searches with escalate_samples x the samples; 0: off
+    escalate_samples: 2      # (whole, 1-8)
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

@@ -325,6 +325,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     char law = 0;              // mixed base: 1 when it ran the id law
     double cost = 0;           // its sample's cost (window and look-ahead)
     bool failed = false;       // its sample fell (committed only when nothing else was left)
+    double local = 0;          // its sample's largest pose error within the window (escalate_pose)
     std::optional<SimState> state;
   };
   std::vector<std::vector<Node>> layers(1, std::vector<Node>(1));
@@ -381,7 +382,11 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const int n_nodes = static_cast<int>(nodes.size());
     // A backed-up window searches again with more samples (and a wider spread, below).
     const int tries = std::min(attempts[w], 3);
-    const int samples = sc.samples * static_cast<int>(std::lround(std::pow(sc.backtrack_samples, tries)));
+    // A window whose best start state was reached with the pose off (escalate_pose) searches with
+    // more samples: effort goes where tracking is hard (a walk seldom passes it).
+    const bool hard = sc.escalate_pose > 0 && nodes[0].local > sc.escalate_pose;
+    out.escalated_searches += hard ? 1 : 0;
+    const int samples = sc.samples * static_cast<int>(std::lround(std::pow(sc.backtrack_samples, tries))) * (hard ? sc.escalate_samples : 1);
     // Each survivor gets an equal share of the samples and its own cross-entropy search.
     const int per = std::max(1, samples / n_nodes);
     const int total = per * n_nodes;
@@ -454,7 +459,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
               scoring.prune_above = prune_above[cand[j].node];
               scoring.pruned = &pruned;
             }
-            if (sc.lost_pose > 0) {  // measured only where it is used
+            if (sc.lost_pose > 0 || sc.escalate_pose > 0) {  // measured only where it is used
               scoring.local_end = k_commit;
               scoring.local_error = &cand[j].local;
             }
@@ -613,6 +618,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
         nd.law = c.id ? 1 : 0;
         nd.cost = c.cost;
         nd.failed = c.fell;
+        nd.local = c.local;
         nd.state.emplace();
         nd.state->Save(m, wk.data.get());
       }

@@ -18,6 +18,7 @@ struct SamplingOutcome {
   int window_searches = 0;      // windows searched, backtracks included
   int backtracks = 0;
   int lost_backtracks = 0;      // of those, where the best sample lost the pose (control.sampling.lost_pose)
+  int escalated_searches = 0;   // window searches with escalate_samples x the samples (escalate_pose)
   int backtrack_budget = 0;     // max_backtracks, or backtracks_per_second x the clip's length where more
   long rollout_steps = 0;       // physics steps of all rollouts
   long pruned_rollouts = 0;     // rollouts stopped early: their cost had passed every elite's

@@ -198,6 +198,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);
+  sc.escalate_pose = ReadDouble(sn["escalate_pose"], f, "control.sampling.escalate_pose");
+  if (!(sc.escalate_pose >= 0 && sc.escalate_pose <= 10)) {
+    throw InputError(f, LineOf(sn["escalate_pose"]), fmt::format("expected control.sampling.escalate_pose in [0, 10] m, got {}", sc.escalate_pose));
+  }
+  sc.escalate_samples = whole("escalate_samples", 1, 8);
   sc.contact_stance = read_stance(sn["contact_stance"], "control.sampling.contact_stance");
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
@@ -533,6 +538,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["window_searches"] = sampling->window_searches;
     r["backtracks"] = sampling->backtracks;
     r["lost_backtracks"] = sampling->lost_backtracks;
+    r["escalated_searches"] = sampling->escalated_searches;
     r["backtrack_budget"] = sampling->backtrack_budget;
     r["failed_windows"] = sampling->failed_windows;
     r["rollout_steps"] = sampling->rollout_steps;

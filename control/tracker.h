@@ -102,6 +102,10 @@ struct SamplingConfig {
   // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).
   double lost_pose = 0.07;
   int max_lost_backtracks = 40;  // per clip, the lost poses' own budget (whatever the clip's length)
+  // A window that starts from a state whose window's pose error (as lost_pose's) passed this
+  // searches with escalate_samples times the samples (m; 0: off): effort where tracking is hard.
+  double escalate_pose = 0;
+  int escalate_samples = 2;
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)

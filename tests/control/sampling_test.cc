@@ -352,6 +352,40 @@ TEST(Sampling, AWindowThatLosesThePoseIsBackedUpOnItsOwnBudget) {
   EXPECT_EQ(never.report["lost_backtracks"].get<int>(), 0);
 }
 
+TEST(Sampling, AWindowStartingOffThePoseSearchesWithMoreSamples) {
+  // escalate_pose: a window whose best start state was reached with a pose error (the lost-pose
+  // measure) past the threshold draws escalate_samples x the samples. No lost-pose backtracks
+  // here (lost_pose 0), so escalation alone differs. At 2 mm every window but the first starts
+  // off the pose; at 10 m none does, and not a bit differs from the search without it.
+  const model::Clip clip = ShortWalk(0.6);
+  const YAML::Node off = LostPoseSearch("0");
+  YAML::Node tight = YAML::Clone(off), never = YAML::Clone(off), once = YAML::Clone(off);
+  SetConfigValue(tight, "control.sampling.escalate_pose=0.002");
+  SetConfigValue(never, "control.sampling.escalate_pose=10");
+  SetConfigValue(once, "control.sampling.escalate_pose=0.002");
+  SetConfigValue(once, "control.sampling.escalate_samples=1");
+  const TrackResult a = Track(clip, off, Threads(1));
+  const TrackResult b = Track(clip, tight, Threads(1));
+  const TrackResult c = Track(clip, tight, Threads(2));
+  const TrackResult n = Track(clip, never, Threads(1));
+  const TrackResult one = Track(clip, once, Threads(1));
+  ASSERT_EQ(a.report["backtracks"].get<int>(), 0) << a.report.dump(2);
+  ASSERT_EQ(b.report["backtracks"].get<int>(), 0) << b.report.dump(2);
+  EXPECT_EQ(a.report["escalated_searches"].get<int>(), 0);
+  EXPECT_EQ(b.report["escalated_searches"].get<int>(), b.report["window_searches"].get<int>() - 1) << b.report.dump(2);
+  // Twice the samples in all windows but the first: nearly twice the rollout steps (pruning
+  // stops some of either run's rollouts early).
+  EXPECT_GT(b.report["rollout_steps"].get<long>(), 1.5 * a.report["rollout_steps"].get<long>());
+  EXPECT_FALSE(Bvh(clip, a) == Bvh(clip, b));
+  EXPECT_TRUE(Bvh(clip, b) == Bvh(clip, c));
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  EXPECT_TRUE(Bvh(clip, n) == Bvh(clip, a));
+  EXPECT_EQ(n.report["escalated_searches"].get<int>(), 0);
+  // escalate_samples 1 counts the windows and draws the same samples: the same bits as off.
+  EXPECT_EQ(one.report["escalated_searches"], b.report["escalated_searches"]);
+  EXPECT_TRUE(Bvh(clip, one) == Bvh(clip, a));
+}
+
 TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
@@ -572,7 +606,9 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   auto feet_after = [&](const model::Clip& clip, bool flight, double t0) {
     const TrackConfig tc = track_config(flight);
     return FeetAfterControl(clip, tc, std::lround(t0 * tc.rate), 60, [&](mjData* d, const internal::RefStep& start) {
-      if (&clip != &hover && t0 > 0.25 && t0 < 0.55) EXPECT_NEAR(start.com_accel.z(), -g, 0.2);
+      if (&clip != &hover && t0 > 0.25 && t0 < 0.55) {
+        EXPECT_NEAR(start.com_accel.z(), -g, 0.2);
+      }
       d->qvel[0] += 0.5;
     });
   };
@@ -705,7 +741,8 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
                                 "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtrack_spread=0.5", "control.sampling.backtracks_per_second=-1",
                                 "control.sampling.lost_pose=-0.1",
-                                "control.sampling.max_lost_backtracks=-1",
+                                "control.sampling.max_lost_backtracks=-1", "control.sampling.escalate_pose=-0.01",
+                                "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
