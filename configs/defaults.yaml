@@ -82,6 +82,9 @@ control:
                              #   mass x acceleration beside the weight (a run's push-off, a landing); 0: the
                              #   weight alone. 1 (with max_force 2500) tracked the grid's clips closer but
                              #   cost the CMU walk lost-pose backtracks and half its speed: see the README
+    knee_axis: true          # a knee made a ball joint (its motion nears gimbal lock) carries the torque
+                             #   about the axis its motion turns it about only (a knee is a hinge); false:
+                             #   all three components
   balance:                   # foot placement: in single support the swing hip turns so that the swing
     enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
                              #   auto: on for the sampling tracker and id, off for pd and spd; the id

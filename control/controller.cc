@@ -272,6 +272,7 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   act_dof_.assign(nu, -1);
   dof_qpos_.assign(nv, -1);
   dof_ball_.assign(nv, false);
+  one_axis_.assign(nv, Eigen::Vector3d::Zero());
   for (size_t j = 0; j < compiled.joints().size(); ++j) {
     const sim::JointDofs& jd = compiled.joints()[j];
     const Gains& g = tc.gains[static_cast<int>(compiled.segments()[j + 1].role)];
@@ -283,6 +284,9 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
       act_dof_[jd.actuator_adr + k] = dof;
       dof_qpos_[dof] = jd.type == sim::DofType::kBall ? jd.qpos_adr : jd.qpos_adr + k;
       dof_ball_[dof] = jd.type == sim::DofType::kBall;
+    }
+    if (jd.type == sim::DofType::kBall && tc.support.knee_axis && compiled.segments()[j + 1].role == sim::Role::kShin) {
+      one_axis_[jd.dof_adr] = compiled.R_WF() * jd.axis_file;
     }
   }
   // Root assistance acts through the same (stable) PD on the free joint's six DoFs, as a
@@ -603,10 +607,26 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
     const Vector3d f = share * force;
     const Vector3d t = share * torque - (point - root_pos).cross(f);
     mj_jac(m, d, jacp_.data(), jacr_.data(), point.data(), b);
-    for (int dof : chain_[b]) {
+    const std::vector<int>& chain = chain_[b];
+    for (size_t c = 0; c < chain.size(); ++c) {
+      const int dof = chain[c];
       double g = 0;
       for (int k = 0; k < 3; ++k) g += jacp_[k * m->nv + dof] * f[k] + jacr_[k * m->nv + dof] * t[k];
-      tau_[dof] -= g;
+      if (one_axis_[dof].isZero()) {
+        tau_[dof] -= g;
+        continue;
+      }
+      // A knee made a ball joint (control.support.knee_axis): only the torque about the axis its
+      // motion turns it about. The other two components turn a flexed knee about the shin at a
+      // push-off (mass_run: 40 degrees under plain stable PD with the support, 6 without).
+      // (A ball's three DoFs follow each other in the chain, in its body's frame.)
+      Eigen::Vector3d g3(g, 0, 0);
+      for (int i = 1; i < 3; ++i) {
+        for (int k = 0; k < 3; ++k) g3[i] += jacp_[k * m->nv + dof + i] * f[k] + jacr_[k * m->nv + dof + i] * t[k];
+      }
+      g3 = one_axis_[dof] * one_axis_[dof].dot(g3);
+      for (int i = 0; i < 3; ++i) tau_[dof + i] -= g3[i];
+      c += 2;
     }
   }
 }

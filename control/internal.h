@@ -239,6 +239,9 @@ class Controller {
   void AddSupport(const mjData* d, const RefStep& ref);
   std::vector<char> support_body_;        // foot and toe bodies
   std::vector<std::vector<int>> chain_;   // per body: its DoFs up to the root, free joint excluded
+  // Per DoF: at the first DoF of a knee made a ball joint (control.support.knee_axis), the axis its
+  // motion turns it about, in its body's frame (the support's torque there is projected on it); else zero.
+  std::vector<Eigen::Vector3d> one_axis_;
   std::vector<mjtNum> jacp_, jacr_;
   std::vector<int> support_bodies_;
   int trunk_body_ = -1;  // the body whose world orientation the support torque holds

@@ -147,6 +147,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     if (*dst < 0) throw InputError(f, LineOf(sp[key]), fmt::format("expected a non-negative control.support.{}", key));
   }
   c.support.trunk = ReadBool(sp["trunk"], f, "control.support.trunk");
+  c.support.knee_axis = ReadBool(sp["knee_axis"], f, "control.support.knee_axis");
   const YAML::Node bn = ctl["balance"];
   auto_on = c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics;
   c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");

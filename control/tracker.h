@@ -63,6 +63,9 @@ struct SupportConfig {
   // Fraction of the reference centre of mass's acceleration (a push-off, a landing) that the
   // force feeds forward as mass x acceleration, beside the weight; 0: the weight alone.
   double com_accel = 0;
+  // A knee made a ball joint (near gimbal lock) carries the support's torque about the axis its
+  // motion turns it about (its rotation vectors' principal direction) only: a knee is a hinge.
+  bool knee_axis = true;
 };
 
 // Foot placement (`control.balance`): in single support, the swing hip's target turns so that the

@@ -889,29 +889,35 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       for (const model::Posture& f : motion->frames) rotations.push_back(f.joint_rotations[j]);
       d.welded = model::MeanRotation(rotations);
     }
+    // The axis the motion rotates this joint about most: the principal direction of its rotation
+    // vectors (most of the motion at positive angles), and the rms of their parts off that axis;
+    // without motion, the file's X axis (the usual lateral axis).
+    auto principal_axis = [&]() {
+      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      if (has_frames) {
+        for (const model::Posture& f : motion->frames) {
+          const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[j]);
+          scatter += v * v.transpose();
+        }
+      }
+      if (!(scatter.trace() > 1e-8)) {
+        d.axis_file = Eigen::Vector3d::UnitX();
+        d.off_axis_rms = 0;
+        return;
+      }
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
+      d.axis_file = es.eigenvectors().col(2).normalized();
+      double sum = 0;
+      for (const model::Posture& f : motion->frames) sum += model::QuaternionToRotationVector(f.joint_rotations[j]).dot(d.axis_file);
+      if (sum < 0) d.axis_file = -d.axis_file;
+      // The scatter's two smaller eigenvalues are the squared off-axis parts summed over the frames.
+      d.off_axis_rms = std::sqrt(std::max(0.0, es.eigenvalues()[0] + es.eigenvalues()[1]) / motion->num_frames());
+    };
     if (type == DofType::kHinge) {
       if (joint.dof == 1) {
         d.axis_file = joint.axis;
       } else {
-        // The axis the motion rotates this joint about most: the principal direction of its
-        // rotation vectors; without motion, the file's X axis (the usual lateral axis).
-        Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-        if (has_frames) {
-          for (const model::Posture& f : motion->frames) {
-            const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[j]);
-            scatter += v * v.transpose();
-          }
-        }
-        if (scatter.trace() > 1e-8) {
-          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
-          d.axis_file = es.eigenvectors().col(2).normalized();
-          // Sign: most of the motion at positive angles.
-          double sum = 0;
-          for (const model::Posture& f : motion->frames) sum += model::QuaternionToRotationVector(f.joint_rotations[j]).dot(d.axis_file);
-          if (sum < 0) d.axis_file = -d.axis_file;
-        } else {
-          d.axis_file = Eigen::Vector3d::UnitX();
-        }
+        principal_axis();
       }
     }
     // The motion's own range per DoF (continuous Euler angles, twist for a hinge, rotation angle
@@ -954,6 +960,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       }
     }
     if (type != DofType::kFixed) observe(type);
+    if (type == DofType::kBall && has_frames) principal_axis();
     for (int k = 0; k < d.count; ++k) {
       // Limits: character override, then the skeleton's own, then the role's symmetric default,
       // widened to the motion's own range plus 10 degrees (limits the reference itself breaks
@@ -1414,7 +1421,7 @@ std::string Summary(const CompiledModel& c) {
         n = d.count;
         for (int k = 0; k < d.count; ++k) {
           if (d.type == DofType::kBall) {
-            if (k == 0) limits += fmt::format("cone {:.0f}", d.upper[0] * 180 / kPi);
+            if (k == 0) limits += fmt::format("cone {:.0f} off {:.1f}", d.upper[0] * 180 / kPi, d.off_axis_rms * 180 / kPi);
           } else {
             limits += fmt::format("{}[{:.0f},{:.0f}]", k ? " " : "", d.lower[k] * 180 / kPi, d.upper[k] * 180 / kPi);
           }
@@ -1425,7 +1432,7 @@ std::string Summary(const CompiledModel& c) {
     fmt::format_to(std::back_inserter(out), "{:<28} {:<10} {:>4} {:<8} {:>8.3f}  {:<7} {:>4}  {:<24} {}\n", sk.segments()[s].name, RoleName(info.role),
                    info.side > 0 ? "L" : info.side < 0 ? "R" : "-", info.shape, info.mass, dof, n, limits, strength);
   }
-  out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; + limits widened to the motion's range;\n"
+  out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; off: its motion's rms off its main axis, deg; + limits widened to the motion's range;\n"
          " ~ rigid: the motion never rotates it, character.still_joints; . a point: a leaf with nothing to span, welded, massless)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
                  c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),

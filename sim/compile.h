@@ -80,7 +80,10 @@ struct JointDofs {
   int dof_adr = -1;      // first qvel index
   int actuator_adr = -1; // first actuator (one per DoF)
   model::EulerOrder order = model::EulerOrder::kZXY;  // hinge3: axis order
-  Eigen::Vector3d axis_file = Eigen::Vector3d::UnitX();  // hinge: axis in the child frame (file axes)
+  // hinge: axis in the child frame (file axes); ball with motion: the axis the motion turns it
+  // about most (its rotation vectors' principal direction), and their rms off it (rad)
+  Eigen::Vector3d axis_file = Eigen::Vector3d::UnitX();
+  double off_axis_rms = 0.0;
   std::array<double, 3> strength{0, 0, 0};  // N·m per DoF, as compiled (ctrlrange)
   std::array<double, 3> lower{0, 0, 0}, upper{0, 0, 0};  // rad per DoF (hinge3, hinge); ball: upper[0] = cone
   double damping = 0.0, armature = 0.0;

@@ -2,8 +2,10 @@
 // determinism, the report's keys.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <functional>
+#include <numbers>
 #include <sstream>
 
 #include "control/tracker.h"
@@ -11,6 +13,7 @@
 #include "model/config.h"
 #include "model/error.h"
 #include "model/keyframe_io.h"
+#include "model/rotation.h"
 #include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
@@ -195,6 +198,48 @@ TEST(Track, JointDampingInTheStablePdStepActsAsTheIntegratorsDoes) {
     SetConfigValue(config, "sim.damping=controller");
     EXPECT_THROW(ReadTrackConfig(config), InputError) << law;
   }
+}
+
+TEST(Track, ABallKneeCarriesTheSupportAboutItsOwnAxis) {
+  // mass_run's knees come near gimbal lock, so they are ball joints. The stance support's J^T w
+  // asks a flexed knee for torques about all three axes, and at push-off the knee turns up to
+  // 29 degrees off its own axis (the reference's knees are hinges: 0.3 degrees rms off it).
+  // control.support.knee_axis leaves it only the torque about its motion's axis. Plain stable
+  // PD with the support, no search, over the 0.15 s before it falls.
+  CHARSIM_REQUIRE_SHARED();
+  const std::string file = charsim::testing::SharedDir() + "/mocap/train/mass_run.bvh";
+  const model::Clip clip = model::ReadMotionFile(file);
+  auto off_axis_deg = [&](const model::Motion& motion, const char* name) {
+    const model::JointIndex j = clip.skeleton.FindJoint(name);
+    if (!j.is_valid()) {
+      ADD_FAILURE() << "no joint " << name;
+      return 1e9;
+    }
+    // The reference's knee axis: its rotation vectors' principal direction.
+    Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+    for (const model::Posture& f : clip.motion.frames) {
+      const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[j.value()]);
+      scatter += v * v.transpose();
+    }
+    const Eigen::Vector3d axis = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(scatter).eigenvectors().col(2);
+    double worst = 0;
+    for (int f = 0; f * clip.motion.frame_time < 0.15; ++f) {
+      const Eigen::Vector3d v = model::QuaternionToRotationVector(motion.frames[f].joint_rotations[j.value()]);
+      worst = std::max(worst, (v - v.dot(axis) * axis).norm() * 180 / std::numbers::pi);
+    }
+    return worst;
+  };
+  const std::vector<std::string> base = {"control.tracker=spd", "control.support.enabled=true"};
+  std::vector<std::string> full = base;
+  full.push_back("control.support.knee_axis=false");
+  const TrackResult on = TrackWith(file, base), off = TrackWith(file, full);
+  EXPECT_LT(off_axis_deg(clip.motion, "Character1_LeftLeg"), 2.0);
+  const double left_on = off_axis_deg(on.motion, "Character1_LeftLeg"), left_off = off_axis_deg(off.motion, "Character1_LeftLeg");
+  // Measured: 29 degrees with all three components, 18 with the knee's own axis (the rest is the
+  // body's motion: the stance foot still turns).
+  EXPECT_GT(left_off, 22.0);
+  EXPECT_LT(left_on, 0.7 * left_off);
+  EXPECT_NE(on.report["mpjpe_m"].get<double>(), off.report["mpjpe_m"].get<double>());
 }
 
 TEST(Track, AssistedCmuWalkTracksTheMotion) {

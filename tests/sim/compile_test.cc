@@ -128,6 +128,28 @@ TEST(Compile, PostureQposRoundTripIsExactForRepresentableRotations) {
   }
 }
 
+TEST(Compile, ABallJointKnowsTheAxisItsMotionTurnsAbout) {
+  // The squat turns its hips about one axis and swings its arms about several: as ball joints,
+  // the hip's main axis is that axis with nothing off it, the arm's motion is far off any axis.
+  // (control.support.knee_axis uses this for knees made balls.)
+  const model::Clip clip = model::ReadMotionFile("configs/motions/squat.yaml");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter("joints: {'Left*': {dof: ball}}"), DefaultPhysics(), &clip.motion);
+  const int hip = clip.skeleton.FindJoint("LeftUpLeg").value(), arm = clip.skeleton.FindJoint("LeftArm").value();
+  ASSERT_GE(hip, 0);
+  ASSERT_GE(arm, 0);
+  ASSERT_EQ(c.joints()[hip].type, DofType::kBall);
+  Eigen::Vector3d deepest = Eigen::Vector3d::Zero();
+  for (const model::Posture& f : clip.motion.frames) {
+    const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[hip]);
+    if (v.norm() > deepest.norm()) deepest = v;
+  }
+  ASSERT_GT(deepest.norm(), 0.5);
+  EXPECT_NEAR(c.joints()[hip].axis_file.dot(deepest.normalized()), 1.0, 1e-6);  // signed: most motion at positive angles
+  EXPECT_LT(c.joints()[hip].off_axis_rms, 1e-3);
+  EXPECT_GT(c.joints()[arm].off_axis_rms, 10 * std::numbers::pi / 180);
+  EXPECT_NE(Summary(c).find("off 0.0"), std::string::npos);
+}
+
 TEST(Compile, LimitsStrengthAndMassFollowTheConfig) {
   const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   const CharacterConfig ch = DefaultCharacter(R"(
