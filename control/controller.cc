@@ -607,23 +607,24 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
     const Vector3d f = share * force;
     const Vector3d t = share * torque - (point - root_pos).cross(f);
     mj_jac(m, d, jacp_.data(), jacr_.data(), point.data(), b);
+    // The generalized force of the wrench (f at the point, t) on one DoF: its column of J^T w.
+    auto generalized = [&](int dof) {
+      double g = 0;
+      for (int k = 0; k < 3; ++k) g += jacp_[k * m->nv + dof] * f[k] + jacr_[k * m->nv + dof] * t[k];
+      return g;
+    };
     const std::vector<int>& chain = chain_[b];
     for (size_t c = 0; c < chain.size(); ++c) {
       const int dof = chain[c];
-      double g = 0;
-      for (int k = 0; k < 3; ++k) g += jacp_[k * m->nv + dof] * f[k] + jacr_[k * m->nv + dof] * t[k];
       if (one_axis_[dof].isZero()) {
-        tau_[dof] -= g;
+        tau_[dof] -= generalized(dof);
         continue;
       }
       // A knee made a ball joint (control.support.knee_axis): only the torque about the axis its
       // motion turns it about. The other two components turn a flexed knee about the shin at a
       // push-off (mass_run: 40 degrees under plain stable PD with the support, 6 without).
       // (A ball's three DoFs follow each other in the chain, in its body's frame.)
-      Eigen::Vector3d g3(g, 0, 0);
-      for (int i = 1; i < 3; ++i) {
-        for (int k = 0; k < 3; ++k) g3[i] += jacp_[k * m->nv + dof + i] * f[k] + jacr_[k * m->nv + dof + i] * t[k];
-      }
+      Eigen::Vector3d g3(generalized(dof), generalized(dof + 1), generalized(dof + 2));
       g3 = one_axis_[dof] * one_axis_[dof].dot(g3);
       for (int i = 0; i < 3; ++i) tau_[dof + i] -= g3[i];
       c += 2;

@@ -893,13 +893,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     // vectors (most of the motion at positive angles), and the rms of their parts off that axis;
     // without motion, the file's X axis (the usual lateral axis).
     auto principal_axis = [&]() {
-      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      std::vector<Eigen::Vector3d> v;
       if (has_frames) {
-        for (const model::Posture& f : motion->frames) {
-          const Eigen::Vector3d v = model::QuaternionToRotationVector(f.joint_rotations[j]);
-          scatter += v * v.transpose();
-        }
+        v.reserve(motion->frames.size());
+        for (const model::Posture& f : motion->frames) v.push_back(model::QuaternionToRotationVector(f.joint_rotations[j]));
       }
+      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      for (const Eigen::Vector3d& r : v) scatter += r * r.transpose();
       if (!(scatter.trace() > 1e-8)) {
         d.axis_file = Eigen::Vector3d::UnitX();
         d.off_axis_rms = 0;
@@ -908,10 +908,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(scatter);
       d.axis_file = es.eigenvectors().col(2).normalized();
       double sum = 0;
-      for (const model::Posture& f : motion->frames) sum += model::QuaternionToRotationVector(f.joint_rotations[j]).dot(d.axis_file);
+      for (const Eigen::Vector3d& r : v) sum += r.dot(d.axis_file);
       if (sum < 0) d.axis_file = -d.axis_file;
       // The scatter's two smaller eigenvalues are the squared off-axis parts summed over the frames.
-      d.off_axis_rms = std::sqrt(std::max(0.0, es.eigenvalues()[0] + es.eigenvalues()[1]) / motion->num_frames());
+      d.off_axis_rms = std::sqrt(std::max(0.0, es.eigenvalues()[0] + es.eigenvalues()[1]) / v.size());
     };
     if (type == DofType::kHinge) {
       if (joint.dof == 1) {
