@@ -75,13 +75,15 @@ control:
     kd_position: 1000        # N·s/m at 70 kg
     kp_rotation: 2000        # N·m/rad at 70 kg, towards the reference root orientation
     kd_rotation: 200         # N·m·s/rad at 70 kg
-    max_force: 1500          # N, cap of the virtual force
+    max_force: 1500          # N, cap of the virtual force's weight and PD parts
     max_torque: 300          # N·m, cap of the virtual torque
     trunk: true              # the torque holds the trunk's (chest's) world orientation, not the pelvis's
-    com_accel: 0             # fraction of the reference centre of mass's acceleration fed forward as
-                             #   mass x acceleration beside the weight (a run's push-off, a landing); 0: the
-                             #   weight alone. 1 (with max_force 2500) tracked the grid's clips closer but
-                             #   cost the CMU walk lost-pose backtracks and half its speed: see the README
+    com_accel: 1             # fraction of the reference centre of mass's acceleration fed forward as
+                             #   mass x acceleration beside the weight (a run's push-off, a landing), on top
+                             #   of max_force's cap; 0: the weight alone
+    com_accel_min: 4         # m/s²: the fed-forward acceleration is shortened by this much, none below it:
+                             #   a walk's few m/s² stay with the PD (fed forward whole, they cost the CMU walk
+                             #   lost poses and half its speed: see the README)
     knee_axis: true          # a knee made a ball joint (its motion nears gimbal lock) carries the torque
                              #   about the axis its motion turns it about only (a knee is a hinge); false:
                              #   all three components

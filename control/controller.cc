@@ -554,6 +554,7 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   // Support points: the mean contact position of each foot or toe body touching the ground.
   support_bodies_.clear();
   support_points_.clear();
+  support_force_.setZero();
   std::vector<int> counts;
   for (int c = 0; c < d->ncon; ++c) {
     const mjContact& con = d->contact[c];
@@ -579,9 +580,14 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   const Vector3d e = -model::QuaternionToRotationVector(q.conjugate() * qr);  // root frame
   const Vector3d w(d->qvel + 3), w_ref(ref.v.data() + 3);                     // root frame
   // In a belt's frame its inertia (frame_accel) moves the body too: the ground does the rest.
-  Vector3d force = Vector3d(0, 0, sc.weight_fraction * body_mass_ * -m->opt.gravity[2]) + sc.com_accel * body_mass_ * (ref.com_accel - ref.frame_accel) +
-                   mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
-  force = ClampNorm(force, sc.max_force);
+  // The fed-forward acceleration, shortened by com_accel_min: a walk's few m/s² left alone.
+  Vector3d accel = ref.com_accel - ref.frame_accel;
+  const double accel_norm = accel.norm();
+  accel *= accel_norm > sc.com_accel_min ? 1.0 - sc.com_accel_min / accel_norm : 0.0;
+  // max_force caps the weight and the PD; the fed-forward mass x acceleration comes on top.
+  Vector3d force = Vector3d(0, 0, sc.weight_fraction * body_mass_ * -m->opt.gravity[2]) + mass_scale * (sc.kp_position * (p_ref - p) + sc.kd_position * (v_ref - v));
+  force = ClampNorm(force, sc.max_force) + sc.com_accel * body_mass_ * accel;
+  support_force_ = force;
   Vector3d torque;
   if (sc.trunk && trunk_body_ >= 0) {
     // Hold the trunk's world orientation (the upper body's lean), damping its angular velocity

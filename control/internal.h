@@ -201,6 +201,8 @@ class Controller {
   const Eigen::VectorXd& predicted_acceleration() const { return qdd_; }
   // The root force of the last Apply (world, N), zero when unassisted.
   const Eigen::Vector3d& root_force() const { return force_w_; }
+  // The stance support's virtual force of the last Apply (world, N, capped), zero with no support.
+  const Eigen::Vector3d& support_force() const { return support_force_; }
   const Eigen::VectorXd& strength() const { return strength_; }
   const std::vector<int>& actuator_dof() const { return act_dof_; }
 
@@ -237,6 +239,7 @@ class Controller {
   Eigen::Vector3d force_w_ = Eigen::Vector3d::Zero();
   // Stance support (see SupportConfig).
   void AddSupport(const mjData* d, const RefStep& ref);
+  Eigen::Vector3d support_force_ = Eigen::Vector3d::Zero();
   std::vector<char> support_body_;        // foot and toe bodies
   std::vector<std::vector<int>> chain_;   // per body: its DoFs up to the root, free joint excluded
   // Per DoF: at the first DoF of a knee made a ball joint (control.support.knee_axis), the axis its

@@ -141,7 +141,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   const std::pair<const char*, double*> support_values[] = {{"weight_fraction", &c.support.weight_fraction}, {"kp_position", &c.support.kp_position},
                                                             {"kd_position", &c.support.kd_position}, {"kp_rotation", &c.support.kp_rotation},
                                                             {"kd_rotation", &c.support.kd_rotation}, {"max_force", &c.support.max_force},
-                                                            {"max_torque", &c.support.max_torque}, {"com_accel", &c.support.com_accel}};
+                                                            {"max_torque", &c.support.max_torque}, {"com_accel", &c.support.com_accel},
+                                                            {"com_accel_min", &c.support.com_accel_min}};
   for (const auto& [key, dst] : support_values) {
     *dst = ReadDouble(sp[key], f, std::string("control.support.") + key);
     if (*dst < 0) throw InputError(f, LineOf(sp[key]), fmt::format("expected a non-negative control.support.{}", key));

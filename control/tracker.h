@@ -58,11 +58,15 @@ struct SupportConfig {
   double weight_fraction = 1.0;                     // of the body weight carried
   double kp_position = 10000, kd_position = 1000;   // N/m, N·s/m at 70 kg
   double kp_rotation = 2000, kd_rotation = 200;     // N·m/rad, N·m·s/rad at 70 kg
-  double max_force = 1500, max_torque = 300;        // N, N·m
+  double max_force = 1500, max_torque = 300;        // N (the weight and the PD), N·m
   bool trunk = true;  // hold the trunk's (chest's) world orientation instead of the pelvis's
   // Fraction of the reference centre of mass's acceleration (a push-off, a landing) that the
-  // force feeds forward as mass x acceleration, beside the weight; 0: the weight alone.
-  double com_accel = 0;
+  // force feeds forward as mass x acceleration, beside the weight and outside max_force's cap;
+  // 0: the weight alone.
+  double com_accel = 1;
+  // m/s²: the acceleration fed forward is shortened by this much (none below it), so that a walk's
+  // few m/s² stay with the PD and a run's push-off or a landing is carried.
+  double com_accel_min = 4;
   // A knee made a ball joint (near gimbal lock) carries the support's torque about the axis its
   // motion turns it about (its rotation vectors' principal direction) only: a knee is a hinge.
   bool knee_axis = true;

@@ -678,6 +678,56 @@ TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
   }
 }
 
+TEST(Sampling, TheSupportFeedsForwardTheAccelerationBeyondItsDeadband) {
+  // The standing posture accelerating at |a| = 1.70 m/s² (0.8 forward, 1.5 up), the body on its
+  // feet: with control.support.com_accel 1 the support's force gains m (1 - min / |a|) a over the
+  // same state's force without it, for com_accel_min 0 and 0.5; at 2 (beyond |a|) nothing. The
+  // gain comes on top of max_force's cap: the standing body lags the reference, and its PD force
+  // reaches the cap within the second.
+  const Eigen::Vector3d a(0.8, 0, 1.5);
+  const model::Clip clip = testing::MovedStand(1.0, [&](double t) { return Eigen::Vector3d(0.5 * a * t * t); });
+  auto config = [](const std::vector<std::string>& sets) {
+    YAML::Node c = DefaultConfig();
+    SetConfigValue(c, "control.support.enabled=true");
+    for (const std::string& s : sets) SetConfigValue(c, s);
+    return ReadTrackConfig(c);
+  };
+  const TrackConfig plain = config({});
+  const sim::CompiledModel compiled = CompileForTrack(clip, plain);
+  const mjModel* m = compiled.model();
+  double mass = 0;
+  for (int b = 1; b < m->nbody; ++b) mass += m->body_mass[b];
+  const int every = internal::ControlEvery(m, plain);
+  internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
+  internal::Controller base(compiled, plain);
+  const std::vector<double> mins = {0.0, 0.5, 2.0};
+  std::vector<std::unique_ptr<internal::Controller>> fed;
+  for (const double min : mins) fed.push_back(std::make_unique<internal::Controller>(compiled, config({"control.support.com_accel=1", "control.support.com_accel_min=" + std::to_string(min)})));
+  sim::MjDataPtr data(mj_makeData(m)), scratch(mj_makeData(m));
+  mjData* d = data.get();
+  internal::InitialState(m, stream.Next(0), d);
+  int compared = 0;
+  for (long i = 0; i < 200L * every; ++i) {
+    mj_step1(m, d);
+    if (i % every == 0) {
+      const internal::RefStep& ref = stream.Next(i / every);
+      for (size_t k = 0; k < mins.size(); ++k) {
+        mj_copyData(scratch.get(), m, d);
+        fed[k]->Apply(scratch.get(), ref, nullptr, nullptr);
+        mj_copyData(scratch.get(), m, d);
+        base.Apply(scratch.get(), ref, nullptr, nullptr);
+        if (base.support_force().isZero()) continue;  // no foot down
+        const double gain = std::max(0.0, 1.0 - mins[k] / a.norm());
+        EXPECT_NEAR((fed[k]->support_force() - base.support_force() - mass * gain * a).norm(), 0.0, 1e-6 * mass) << i << " min " << mins[k];
+        ++compared;
+      }
+      base.Apply(d, ref, nullptr, nullptr);
+    }
+    mj_step2(m, d);
+  }
+  EXPECT_GT(compared, 3 * 150);
+}
+
 TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
   // The first frame of a walk glided at 1.3 m/s along x for 0.5 s: every geom moves at 1.3 m/s
   // after the first geometry refresh (0 there); held in place: 0 throughout.
