@@ -162,7 +162,10 @@ void RunWindow(Playback& playback, const WindowOptions& options) {
     }
     OverlayText(info, s.options.speed, &labels, &values);
     if (s.paused) labels += "\n(paused)";
-    if (!playback.error().empty()) values += "\n" + playback.error();
+    if (!playback.error().empty()) {
+      values += '\n';  // (not "\n" + error: GCC 12 warns of a false -Wrestrict overlap there)
+      values += playback.error();
+    }
     mjr_overlay(mjFONT_NORMAL, mjGRID_TOPLEFT, viewport, labels.c_str(), values.c_str(), &con);
     if (s.help) mjr_overlay(mjFONT_NORMAL, mjGRID_TOPRIGHT, viewport, kKeyHelp, nullptr, &con);
     else mjr_overlay(mjFONT_NORMAL, mjGRID_BOTTOMRIGHT, viewport, "H: help", nullptr, &con);
