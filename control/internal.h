@@ -201,7 +201,8 @@ class Controller {
   const Eigen::VectorXd& predicted_acceleration() const { return qdd_; }
   // The root force of the last Apply (world, N), zero when unassisted.
   const Eigen::Vector3d& root_force() const { return force_w_; }
-  // The stance support's virtual force of the last Apply (world, N, capped), zero with no support.
+  // The stance support's virtual force of the last Apply (world, N: the capped weight and PD plus
+  // the fed-forward mass x acceleration), zero with no foot down.
   const Eigen::Vector3d& support_force() const { return support_force_; }
   const Eigen::VectorXd& strength() const { return strength_; }
   const std::vector<int>& actuator_dof() const { return act_dof_; }
