@@ -711,17 +711,15 @@ TEST(Sampling, TheSupportFeedsForwardTheAccelerationBeyondItsDeadband) {
     mj_step1(m, d);
     if (i % every == 0) {
       const internal::RefStep& ref = stream.Next(i / every);
-      for (size_t k = 0; k < mins.size(); ++k) {
+      base.Apply(d, ref, nullptr, nullptr);  // the step taken; the others on copies of its state
+      const bool foot_down = !base.support_force().isZero();
+      for (size_t k = 0; foot_down && k < mins.size(); ++k) {
         mj_copyData(scratch.get(), m, d);
         fed[k]->Apply(scratch.get(), ref, nullptr, nullptr);
-        mj_copyData(scratch.get(), m, d);
-        base.Apply(scratch.get(), ref, nullptr, nullptr);
-        if (base.support_force().isZero()) continue;  // no foot down
         const double gain = std::max(0.0, 1.0 - mins[k] / a.norm());
         EXPECT_NEAR((fed[k]->support_force() - base.support_force() - mass * gain * a).norm(), 0.0, 1e-6 * mass) << i << " min " << mins[k];
         ++compared;
       }
-      base.Apply(d, ref, nullptr, nullptr);
     }
     mj_step2(m, d);
   }
