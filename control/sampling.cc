@@ -103,6 +103,16 @@ struct Search {
   std::vector<int> effector_bodies, foot_geoms, foot_bodies;
   double total_mass = 1;
 
+  // Whether the reference is in flight at `ref` (control.sampling.escalate_flight): no foot geom
+  // within kHoldHeight of the ground, and its centre of mass falling at kFlightAccel of gravity or
+  // more (a walk's frames whose hovering feet are all above kHoldHeight do not fall).
+  bool InFlight(const RefStep& ref) const {
+    for (int g : foot_geoms) {
+      if (ref.geom_low[g] <= kHoldHeight) return false;
+    }
+    return !foot_geoms.empty() && ref.com_accel.z() - ref.frame_accel.z() <= -kFlightAccel * -m->opt.gravity[2];
+  }
+
   // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
   // committed part), ramping the correction from `prev` to `next` over the window that starts at
   // `window_start` and holding `next` after it. Returns the cost; sets *fell.
@@ -382,9 +392,12 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const int n_nodes = static_cast<int>(nodes.size());
     // A backed-up window searches again with more samples (and a wider spread, below).
     const int tries = std::min(attempts[w], 3);
-    // A window whose best start state was reached with the pose off (escalate_pose) searches with
-    // more samples: effort goes where tracking is hard (a walk seldom passes it).
-    const bool hard = sc.escalate_pose > 0 && nodes[0].local > sc.escalate_pose;
+    // A window whose best start state was reached with the pose off (escalate_pose), or whose
+    // reference is in flight over the window or its look-ahead (escalate_flight), searches with
+    // more samples: effort goes where tracking is hard (a walk seldom passes the first; the four
+    // walks measured never the second).
+    bool hard = sc.escalate_pose > 0 && nodes[0].local > sc.escalate_pose;
+    for (long k = k0; sc.escalate_flight && k < k_end && !hard; ++k) hard = s.InFlight(s.refs[k]);
     out.escalated_searches += hard ? 1 : 0;
     const int samples = sc.samples * static_cast<int>(std::lround(std::pow(sc.backtrack_samples, tries))) * (hard ? sc.escalate_samples : 1);
     // Each survivor gets an equal share of the samples and its own cross-entropy search.

@@ -204,6 +204,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (!(sc.escalate_pose >= 0 && sc.escalate_pose <= 10)) {
     throw InputError(f, LineOf(sn["escalate_pose"]), fmt::format("expected control.sampling.escalate_pose in [0, 10] m, got {}", sc.escalate_pose));
   }
+  sc.escalate_flight = ReadBool(sn["escalate_flight"], f, "control.sampling.escalate_flight");
   sc.escalate_samples = whole("escalate_samples", 1, 8);
   sc.contact_stance = read_stance(sn["contact_stance"], "control.sampling.contact_stance");
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");

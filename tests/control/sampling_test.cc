@@ -620,6 +620,42 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   EXPECT_EQ(feet_after(hop, false, 0.3), feet_after(hop, true, 0.3));
 }
 
+TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
+  // escalate_flight: the standing posture's jumps (0.2 s on the ground, then 0.4 s in the air,
+  // every 0.6 s), 1.2 s in 0.1 s windows with 0.1 s of look-ahead. Of the 12 windows, those at
+  // 0 s and 0.6 s and their look-aheads stay on the ground; the other 10 reach into a flight and
+  // draw escalate_samples x the samples. Neither the stand nor a body lowered onto the floor from
+  // 10 cm (its feet above 3 cm for 0.85 s, but nothing falls freely) escalates, and neither
+  // changes a bit. (The straight-legged stand cannot make those jumps: it falls, and nothing is
+  // backed up, so that each window is searched once.)
+  const model::Clip jump = testing::MovedStand(1.2, JumpOffset);
+  const model::Clip stand = testing::MovedStand(1.2, [](double) { return Eigen::Vector3d::Zero(); });
+  const model::Clip hover = testing::MovedStand(1.2, [](double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); });
+  YAML::Node off = SmallSearch();
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0"}) {
+    SetConfigValue(off, v);
+  }
+  YAML::Node on = YAML::Clone(off);
+  SetConfigValue(on, "control.sampling.escalate_flight=true");
+  const TrackResult a = Track(jump, off, Threads(1));
+  const TrackResult b = Track(jump, on, Threads(1));
+  const TrackResult c = Track(jump, on, Threads(2));
+  ASSERT_EQ(a.report["backtracks"].get<int>(), 0) << a.report.dump(2);
+  ASSERT_EQ(b.report["backtracks"].get<int>(), 0) << b.report.dump(2);
+  EXPECT_EQ(a.report["escalated_searches"].get<int>(), 0);
+  EXPECT_EQ(b.report["window_searches"].get<int>(), 12);
+  EXPECT_EQ(b.report["escalated_searches"].get<int>(), 10) << b.report.dump(2);
+  // Twice the samples in 10 of the 12 windows (pruning stops some rollouts early).
+  EXPECT_GT(b.report["rollout_steps"].get<long>(), 1.4 * a.report["rollout_steps"].get<long>());
+  EXPECT_TRUE(Bvh(jump, b) == Bvh(jump, c));
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  for (const model::Clip* clip : {&stand, &hover}) {
+    const TrackResult x = Track(*clip, off, Threads(1)), y = Track(*clip, on, Threads(1));
+    EXPECT_EQ(y.report["escalated_searches"].get<int>(), 0) << y.report.dump(2);
+    EXPECT_TRUE(Bvh(*clip, x) == Bvh(*clip, y));
+  }
+}
+
 TEST(Sampling, ABeltFramesInertiaActsOnTheBodyAsGravityDoes) {
   // In a belt's frame that accelerates at a (a belt speeding up), a body in the air gains a x t of
   // velocity on top of gravity's, whatever its joints do: the controller's torques are internal
