@@ -394,7 +394,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     const int tries = std::min(attempts[w], 3);
     // A window whose best start state was reached with the pose off (escalate_pose), or whose
     // reference is in flight over the window or its look-ahead (escalate_flight), searches with
-    // more samples: effort goes where tracking is hard (a walk seldom passes the first; the four
+    // more samples: effort goes where tracking is hard (a walk seldom passes the first; the five
     // walks measured never the second).
     bool hard = sc.escalate_pose > 0 && nodes[0].local > sc.escalate_pose;
     for (long k = k0; sc.escalate_flight && k < k_end && !hard; ++k) hard = s.InFlight(s.refs[k]);
