@@ -365,6 +365,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     if (compiled.segments()[s].body >= 0) measured.push_back(s);
   }
   double mpjpe_sum = 0, mpjpe_local_sum = 0, root_err_sum = 0;
+  std::vector<double> segment_err_sum(measured.size(), 0.0);  // per measured segment, its world error
   long frames_measured = 0;
 
   // Metrics.
@@ -397,10 +398,13 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     const Vector3d sim_root = compiled.ToWorld(sim_pose.segment_positions[r]);
     const Vector3d ref_root = compiled.ToWorld(ref_pose.segment_positions[r]);
     double e = 0, el = 0;
-    for (int s : measured) {
+    for (size_t i = 0; i < measured.size(); ++i) {
+      const int s = measured[i];
       const Vector3d ps = compiled.ToWorld(sim_pose.segment_positions[s]);
       const Vector3d pr = compiled.ToWorld(ref_pose.segment_positions[s]);
-      e += (ps - pr).norm();
+      const double es = (ps - pr).norm();
+      e += es;
+      segment_err_sum[i] += es;
       el += ((ps - sim_root) - (pr - ref_root)).norm();
     }
     e /= measured.size();
@@ -509,6 +513,15 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["mpjpe_m"] = frames_measured ? mpjpe_sum / frames_measured : 0.0;
   r["mpjpe_local_m"] = frames_measured ? mpjpe_local_sum / frames_measured : 0.0;
   r["root_pos_error_m"] = frames_measured ? root_err_sum / frames_measured : 0.0;
+  {
+    // Each measured segment's mean world position error (mpjpe_m is their mean): where the body
+    // is off, in skeleton order.
+    nlohmann::ordered_json seg = nlohmann::ordered_json::object();
+    for (size_t i = 0; i < measured.size(); ++i) {
+      seg[compiled.skeleton().segments()[measured[i]].name] = frames_measured ? segment_err_sum[i] / frames_measured : 0.0;
+    }
+    r["segment_errors_m"] = seg;
+  }
   r["max_torque_ratio"] = stats.max_ratio;
   r["torque_saturation_fraction"] = stats.samples ? static_cast<double>(stats.saturated) / stats.samples : 0.0;
   r["assist_impulse_Ns"] = assist_impulse;

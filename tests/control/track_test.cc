@@ -79,7 +79,7 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
                         "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
                         "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells",
-                        "treadmill_s", "treadmill_speed_m_s", "translation_scale"}) {
+                        "treadmill_s", "treadmill_speed_m_s", "translation_scale", "segment_errors_m"}) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
@@ -88,6 +88,39 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   EXPECT_EQ(r.report["timestep_s"].get<double>(), 1.0 / 1200);
   EXPECT_TRUE(r.report["fall_time_s"].is_null());
   EXPECT_EQ(r.report["config"]["control"]["tracker"], "spd");
+}
+
+TEST(Track, SegmentErrorsAverageToTheMpjpe) {
+  // segment_errors_m: each simulated segment's mean world position error, in skeleton order.
+  // Their mean is mpjpe_m (the same sums in another order), and the root segment's is
+  // root_pos_error_m, bit for bit. Waving (stable PD, standing), the hands at the ends of the
+  // moving arms are farther off than the root.
+  const model::Clip clip = model::ReadMotionFile("configs/motions/wave.yaml");
+  const TrackResult r = TrackWith("configs/motions/wave.yaml");
+  ASSERT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
+  const auto& seg = r.report["segment_errors_m"];
+  ASSERT_TRUE(seg.is_object());
+  const sim::CompiledModel compiled = CompileForTrack(clip, ReadTrackConfig(DefaultConfig()));
+  std::vector<std::string> expected;
+  for (int s = 0; s < compiled.skeleton().num_segments(); ++s) {
+    if (compiled.segments()[s].body >= 0) expected.push_back(compiled.skeleton().segments()[s].name);
+  }
+  std::vector<std::string> names;
+  double sum = 0;
+  for (const auto& [name, e] : seg.items()) {
+    names.push_back(name);
+    EXPECT_GE(e.get<double>(), 0.0) << name;
+    sum += e.get<double>();
+  }
+  EXPECT_EQ(names, expected);
+  EXPECT_NEAR(sum / names.size(), r.report["mpjpe_m"].get<double>(), 1e-12);
+  const std::string root = compiled.skeleton().segments()[compiled.sim_root()].name;
+  EXPECT_EQ(seg[root].get<double>(), r.report["root_pos_error_m"].get<double>());
+  EXPECT_GT(r.report["mpjpe_m"].get<double>(), 0.0);
+  for (const char* hand : {"LeftHand", "RightHand"}) {
+    ASSERT_TRUE(seg.contains(hand)) << hand;
+    EXPECT_GT(seg[hand].get<double>(), seg[root].get<double>()) << hand;
+  }
 }
 
 using testing::MovedStand;
