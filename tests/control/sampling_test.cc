@@ -565,6 +565,10 @@ Eigen::Vector3d JumpOffset(double t) {
   return Eigen::Vector3d(0, 0, p > 0 ? g * 0.2 * p - 0.5 * g * p * p : 0.0);
 }
 
+// The standing posture 10 cm up, then lowered onto the floor at 0.2 m/s from 0.5 s: no foot
+// down for a while, but nothing falls freely.
+Eigen::Vector3d LoweredOffset(double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); }
+
 TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   // The simulated body given 0.5 m/s more forward velocity than the reference, then 0.1 s of
   // control in the air (no ground) from a state of the reference, with control.balance.flight and
@@ -575,8 +579,7 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   // knee bent 90°, jumping the same way: a hop's or a run's landing).
   const double g = 9.81;
   const model::Clip jump = testing::MovedStand(2.0, JumpOffset);
-  // 10 cm up, then lowered onto the floor at 0.2 m/s from 0.5 s.
-  const model::Clip hover = testing::MovedStand(2.0, [](double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); });
+  const model::Clip hover = testing::MovedStand(2.0, LoweredOffset);
   auto track_config = [](bool flight) {
     YAML::Node config = DefaultConfig();
     SetConfigValue(config, "control.tracker=sampling");
@@ -630,7 +633,7 @@ TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
   // backed up, so that each window is searched once.)
   const model::Clip jump = testing::MovedStand(1.2, JumpOffset);
   const model::Clip stand = testing::MovedStand(1.2, [](double) { return Eigen::Vector3d::Zero(); });
-  const model::Clip hover = testing::MovedStand(1.2, [](double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); });
+  const model::Clip hover = testing::MovedStand(1.2, LoweredOffset);
   YAML::Node off = SmallSearch();
   for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0"}) {
     SetConfigValue(off, v);
