@@ -156,9 +156,10 @@ control:
     max_lost_backtracks: 40  # per clip, whatever its length: the lost poses' budget
     escalate_pose: 0         # m: a window starting where the last window's pose error (lost_pose's
                              #   measure) passed this searches with escalate_samples x the samples; 0: off
-    escalate_flight: false   # also a window whose reference is in flight over the window or its look-ahead
+    escalate_flight: true    # also a window whose reference is in flight over the window or its look-ahead
                              #   (no foot within 3 cm of the ground, the centre of mass falling at 0.6 g or
-                             #   more: a jump, a hop, a run; no window of the five walks measured is)
+                             #   more: a jump, a hop, a run; no window of the five walks measured is):
+                             #   the hop, fair1 and CMU 01_01 gain, the run loses a little (see the README)
     escalate_samples: 2      # (whole, 1-8)
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected

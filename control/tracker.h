@@ -115,7 +115,7 @@ struct SamplingConfig {
   // A window whose reference is in flight somewhere over the window and its look-ahead (no foot
   // within kHoldHeight of the ground, the centre of mass falling at kFlightAccel of gravity or
   // more: a jump's, a hop's, a run's) searches with escalate_samples times the samples too.
-  bool escalate_flight = false;
+  bool escalate_flight = true;
   int escalate_samples = 2;
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;

@@ -635,7 +635,8 @@ TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
   const model::Clip stand = testing::MovedStand(1.2, [](double) { return Eigen::Vector3d::Zero(); });
   const model::Clip hover = testing::MovedStand(1.2, LoweredOffset);
   YAML::Node off = SmallSearch();
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0"}) {
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
+                        "control.sampling.escalate_flight=false"}) {
     SetConfigValue(off, v);
   }
   YAML::Node on = YAML::Clone(off);
