@@ -519,7 +519,7 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
     // alone (no stance foot to measure from). A run's or a hop's landing on one foot is left alone:
     // placed in the air that foot cost mass_run 0.100 -> 0.125 m and a cut of CMU 01_01 0.094 ->
     // 0.145 m (the README's twenty-first session); fair1's two-footed landings gained 0.050 -> 0.037.
-    if (ref.com_accel.z() - ref.frame_accel.z() > -kFlightAccel * -m->opt.gravity[2]) return;
+    if (!ReferenceFallsFreely(ref, m->opt.gravity[2])) return;
     std::vector<long>& t = touchdown_;
     t.resize(legs_.size());
     long first = std::numeric_limits<long>::max();

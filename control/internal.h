@@ -145,6 +145,12 @@ inline bool ReferenceStands(const RefStep& ref, int g, BalanceConfig::Stance sta
   return ref.geom_low[g] <= kHoldHeight;
 }
 
+// Whether the reference's centre of mass falls as in a ballistic flight: down at kFlightAccel of
+// gravity or more, in the tracked frame (control.balance.flight, control.sampling.escalate_flight).
+inline bool ReferenceFallsFreely(const RefStep& ref, double gravity_z) {
+  return ref.com_accel.z() - ref.frame_accel.z() <= -kFlightAccel * -gravity_z;
+}
+
 // Physics steps per control step: the control rate's period (control.rate) in timesteps, at
 // least 1. The one rule for Track, the search and the tests that drive a Controller themselves.
 inline int ControlEvery(const mjModel* m, const TrackConfig& tc) {

@@ -108,9 +108,9 @@ struct Search {
   // more (a walk's frames whose hovering feet are all above kHoldHeight do not fall).
   bool InFlight(const RefStep& ref) const {
     for (int g : foot_geoms) {
-      if (ref.geom_low[g] <= kHoldHeight) return false;
+      if (ReferenceStands(ref, g, BalanceConfig::Stance::kHeight)) return false;
     }
-    return !foot_geoms.empty() && ref.com_accel.z() - ref.frame_accel.z() <= -kFlightAccel * -m->opt.gravity[2];
+    return !foot_geoms.empty() && ReferenceFallsFreely(ref, m->opt.gravity[2]);
   }
 
   // Rolls `d` forward over control steps [k_begin, k_end) (physics steps stop at n_steps for the
