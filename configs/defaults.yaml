@@ -102,6 +102,9 @@ control:
                              #   | slow (within 3 cm and slower than 0.5 m/s: a walk's swing toe is that low)
     flight: true             # also in a jump's flight (no foot down, the reference's centre of mass falling
                              #   freely, both feet landing together): the landing feet, by the cv term alone
+    walk_steps: true         # in single support, only a walk's step: the reference's swing foot lands (within
+                             #   1 s) while its stance foot still stands; a run's swing foot (a flight comes
+                             #   first) and a hop's held-up foot keep their targets; false: every swing foot
   id:                        # control.tracker: id, and the sampling tracker's base `id`: desired
                              #   accelerations a_ref - omega² e - 2 zeta omega ė, realised by joint
                              #   torques and ground forces inside friction pyramids (one small QP per step)

@@ -454,23 +454,39 @@ void Controller::PlaceSwingFeet(mjData* d, const RefStep& ref) {
   }
 }
 
+namespace {
+
+// Whether the reference has one of the leg's foot geoms down at geometry refresh j.
+bool LegDown(const std::vector<std::vector<char>>& grid, const std::vector<int>& foot_geoms, long j) {
+  for (int g : foot_geoms) {
+    if (grid[j][g]) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 long Controller::TouchdownIn(const Leg& leg, const RefStep& ref) const {
   // The first refresh after this one at which the leg has a geom down and had none the refresh
   // before, within kLandingHorizon.
   const auto& grid = *ref.down_grid;
   const long n = static_cast<long>(grid.size());
   const long horizon = std::lround(kLandingHorizon * config_.rate / kGeometryEvery);
-  auto down = [&](long j) {
-    for (int g : leg.foot_geoms) {
-      if (grid[j][g]) return true;
-    }
-    return false;
-  };
-  bool was_down = down(ref.refresh);
+  bool was_down = LegDown(grid, leg.foot_geoms, ref.refresh);
   for (long j = ref.refresh + 1; j < n && j <= ref.refresh + horizon; ++j) {
-    const bool is_down = down(j);
+    const bool is_down = LegDown(grid, leg.foot_geoms, j);
     if (is_down && !was_down) return j - ref.refresh;
     was_down = is_down;
+  }
+  return std::numeric_limits<long>::max();
+}
+
+long Controller::LiftoffIn(const Leg& leg, const RefStep& ref) const {
+  const auto& grid = *ref.down_grid;
+  const long n = static_cast<long>(grid.size());
+  const long horizon = std::lround(kLandingHorizon * config_.rate / kGeometryEvery);
+  for (long j = ref.refresh + 1; j < n && j <= ref.refresh + horizon; ++j) {
+    if (!LegDown(grid, leg.foot_geoms, j)) return j - ref.refresh;
   }
   return std::numeric_limits<long>::max();
 }
@@ -539,6 +555,16 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   }
   if (n_stance != 1) return;
   const Leg& st = legs_[stance];
+  if (bc.walk_steps && ref.down_grid) {
+    // A walk's step only: the swing foot lands before the stance foot lifts (no landing within
+    // the horizon: a held-up foot, which no placement serves). mass_run 0.0776 / 0.0760 -> 0.0747
+    // / 0.0676 m (seeds 0 / 1) and the hop 0.0501 -> 0.049 m (the README's twenty-fifth session).
+    long land = std::numeric_limits<long>::max();
+    for (size_t i = 0; i < legs_.size(); ++i) {
+      if (static_cast<int>(i) != stance) land = std::min(land, TouchdownIn(legs_[i], ref));
+    }
+    if (land == std::numeric_limits<long>::max() || land > LiftoffIn(st, ref)) return;
+  }
   mj_subtreeVel(m, d);
   const Vector3d com(d->subtree_com), vcom(d->subtree_linvel);
   const Vector3d foot(d->xpos + 3 * st.foot_body), foot_ref(ref.body_pos.data() + 3 * st.foot_body);

@@ -264,6 +264,9 @@ class Controller {
   // Geometry refreshes from ref's to the leg's next touchdown in the reference (LONG_MAX: none
   // within kLandingHorizon).
   long TouchdownIn(const Leg& leg, const RefStep& ref) const;
+  // Geometry refreshes from ref's to the first at which the leg, down now, has no geom down in the
+  // reference (LONG_MAX: none within kLandingHorizon).
+  long LiftoffIn(const Leg& leg, const RefStep& ref) const;
   // Turns the leg's hip targets so that its foot moves by `shift` (world, m).
   void ShiftFoot(mjData* d, const Leg& leg, const Eigen::Vector3d& shift);
   std::vector<Leg> legs_;

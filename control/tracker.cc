@@ -165,6 +165,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   };
   c.balance.stance = read_stance(bn["stance"], "control.balance.stance");
   c.balance.flight = ReadBool(bn["flight"], f, "control.balance.flight");
+  c.balance.walk_steps = ReadBool(bn["walk_steps"], f, "control.balance.walk_steps");
   auto positive = [&](const char* key, double v) {
     if (!(v > 0)) throw InputError(f, LineOf(sn[key]), fmt::format("expected a positive control.sampling.{}, got {}", key, v));
   };

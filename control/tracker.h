@@ -90,6 +90,11 @@ struct BalanceConfig {
   // Also in a jump's flight (the reference's centre of mass falling freely, no foot down, and two
   // feet landing together): the landing feet are placed by the velocity error (cv) alone.
   bool flight = true;
+  // In single support, only a walk's step moves the swing foot: one that the reference lands
+  // while its stance foot still stands (within internal::kLandingHorizon). A run's stance foot
+  // lifts before the swing foot lands (a flight comes between), and a hop's held-up foot does not
+  // land: those swing feet keep the base's targets.
+  bool walk_steps = true;
 };
 
 // The sampling tracker (`control.sampling` in defaults.yaml).

@@ -569,6 +569,28 @@ Eigen::Vector3d JumpOffset(double t) {
 // down for a while, but nothing falls freely.
 Eigen::Vector3d LoweredOffset(double t) { return Eigen::Vector3d(0, 0, 0.1 - 0.2 * std::clamp(t - 0.5, 0.0, 0.5)); }
 
+// The walk's posture at 0.8 s (on its left foot, the right foot up), the right knee bent
+// `knee_bend` further, jumping as JumpOffset does: 0.2 s on the ground, then 0.4 s in the air.
+model::Clip OneLeggedJumps(double knee_bend) {
+  model::Clip hop = model::ReadMotionFile("configs/motions/walk.yaml");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  const sim::CompiledModel c = CompileForTrack(hop, ReadTrackConfig(config));
+  model::Posture one_leg;
+  hop.Sample(0.8, &one_leg);
+  Eigen::Quaterniond& knee = one_leg.joint_rotations[hop.skeleton.FindJoint("RightLeg").value()];
+  knee = knee * Eigen::Quaterniond(Eigen::AngleAxisd(knee_bend, Eigen::Vector3d::UnitX()));
+  hop.keyframes.reset();
+  hop.motion.frame_time = 1.0 / 60;
+  hop.motion.frames.clear();
+  for (int k = 0; k <= 120; ++k) {
+    model::Posture p = one_leg;
+    p.root_position += c.R_WF().transpose() * JumpOffset(k / 60.0) / c.scale();
+    hop.motion.frames.push_back(p);
+  }
+  return hop;
+}
+
 TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   // The simulated body given 0.5 m/s more forward velocity than the reference, then 0.1 s of
   // control in the air (no ground) from a state of the reference, with control.balance.flight and
@@ -588,24 +610,7 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
     SetConfigValue(config, std::string("control.balance.flight=") + (flight ? "true" : "false"));
     return ReadTrackConfig(config);
   };
-  model::Clip hop = model::ReadMotionFile("configs/motions/walk.yaml");
-  {
-    const sim::CompiledModel c = CompileForTrack(hop, track_config(false));
-    model::Posture one_leg;
-    hop.Sample(0.8, &one_leg);
-    // The swing shank (the right foot is up at 0.8 s) turned 90° about the knee: that foot is
-    // then at knee height, far from landing.
-    Eigen::Quaterniond& knee = one_leg.joint_rotations[hop.skeleton.FindJoint("RightLeg").value()];
-    knee = knee * Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()));
-    hop.keyframes.reset();
-    hop.motion.frame_time = 1.0 / 60;
-    hop.motion.frames.clear();
-    for (int k = 0; k <= 120; ++k) {
-      model::Posture p = one_leg;
-      p.root_position += c.R_WF().transpose() * JumpOffset(k / 60.0) / c.scale();
-      hop.motion.frames.push_back(p);
-    }
-  }
+  const model::Clip hop = OneLeggedJumps(M_PI / 2);
   auto feet_after = [&](const model::Clip& clip, bool flight, double t0) {
     const TrackConfig tc = track_config(flight);
     return FeetAfterControl(clip, tc, std::lround(t0 * tc.rate), 60, [&](mjData* d, const internal::RefStep& start) {
@@ -621,6 +626,38 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   EXPECT_EQ(feet_after(jump, false, 0.05), feet_after(jump, true, 0.05));
   EXPECT_EQ(feet_after(hover, false, 0.3), feet_after(hover, true, 0.3));
   EXPECT_EQ(feet_after(hop, false, 0.3), feet_after(hop, true, 0.3));
+}
+
+TEST(Sampling, FootPlacementMovesOnlyAWalksSwingFoot) {
+  // control.balance.walk_steps: the simulated body given 0.5 m/s more forward velocity than the
+  // reference, then 0.1 s of control in the air (no ground, so no support) from a single-support
+  // state of the reference. The walk at 0.75 s lands its swing foot before its stance foot lifts:
+  // that foot is placed (the feet differ from foot placement off), with the key or without. The
+  // one-legged jumps at 0.05 s lift the stance foot first, and their swing foot lands after the
+  // flight (the knee as the walk has it: a run's stride) or not at all (bent 90° more: a hop's
+  // held-up foot): with the key they move exactly as with foot placement off, without it they do
+  // not.
+  auto feet_after = [&](const model::Clip& clip, const char* balance, double t0) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.tracker=sampling");
+    SetConfigValue(config, "sim.ground=false");
+    SetConfigValue(config, "character.still_joints=actuated");
+    SetConfigValue(config, std::string("control.balance.") + balance);
+    const TrackConfig tc = ReadTrackConfig(config);
+    return FeetAfterControl(clip, tc, std::lround(t0 * tc.rate), 60, [](mjData* d, const internal::RefStep&) { d->qvel[0] += 0.5; });
+  };
+  const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
+  const std::vector<Eigen::Vector3d> walk_off = feet_after(walk, "enabled=false", 0.75), walk_on = feet_after(walk, "walk_steps=true", 0.75);
+  ASSERT_EQ(walk_off.size(), 2u);
+  EXPECT_GT(std::max((walk_on[0] - walk_off[0]).norm(), (walk_on[1] - walk_off[1]).norm()), 0.005);
+  EXPECT_EQ(walk_on, feet_after(walk, "walk_steps=false", 0.75));
+  for (const double bend : {0.0, M_PI / 2}) {
+    const model::Clip jumps = OneLeggedJumps(bend);
+    const std::vector<Eigen::Vector3d> off = feet_after(jumps, "enabled=false", 0.05), every = feet_after(jumps, "walk_steps=false", 0.05);
+    ASSERT_EQ(off.size(), 2u);
+    EXPECT_EQ(feet_after(jumps, "walk_steps=true", 0.05), off) << bend;
+    EXPECT_GT(std::max((every[0] - off[0]).norm(), (every[1] - off[1]).norm()), 0.005) << bend;
+  }
 }
 
 TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
