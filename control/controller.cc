@@ -557,8 +557,8 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
   const Leg& st = legs_[stance];
   if (bc.walk_steps && ref.down_grid) {
     // A walk's step only: the swing foot lands before the stance foot lifts (no landing within
-    // the horizon: a held-up foot, which no placement serves). mass_run 0.0776 / 0.0760 -> 0.0747
-    // / 0.0676 m (seeds 0 / 1) and the hop 0.0501 -> 0.049 m (the README's twenty-fifth session).
+    // the horizon: a held-up foot, which no placement serves). mass_run 0.075 -> 0.069 m over
+    // seeds 0-2, but the hop 0.055 -> 0.057 m (the README's twenty-fifth session).
     long land = std::numeric_limits<long>::max();
     for (size_t i = 0; i < legs_.size(); ++i) {
       if (static_cast<int>(i) != stance) land = std::min(land, TouchdownIn(legs_[i], ref));

@@ -591,6 +591,17 @@ model::Clip OneLeggedJumps(double knee_bend) {
   return hop;
 }
 
+// The sampling tracker's config for foot placement tested in the air (no ground, so no support),
+// with one control.balance setting ("key=value").
+TrackConfig FootPlacementInTheAir(const std::string& balance) {
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  SetConfigValue(config, "sim.ground=false");
+  SetConfigValue(config, "character.still_joints=actuated");  // a held posture's hips still move
+  SetConfigValue(config, "control.balance." + balance);
+  return ReadTrackConfig(config);
+}
+
 TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   // The simulated body given 0.5 m/s more forward velocity than the reference, then 0.1 s of
   // control in the air (no ground) from a state of the reference, with control.balance.flight and
@@ -602,14 +613,7 @@ TEST(Sampling, BalanceInFlightPlacesTheLandingFeetByTheVelocityError) {
   const double g = 9.81;
   const model::Clip jump = testing::MovedStand(2.0, JumpOffset);
   const model::Clip hover = testing::MovedStand(2.0, LoweredOffset);
-  auto track_config = [](bool flight) {
-    YAML::Node config = DefaultConfig();
-    SetConfigValue(config, "control.tracker=sampling");
-    SetConfigValue(config, "sim.ground=false");
-    SetConfigValue(config, "character.still_joints=actuated");  // a held posture's hips still move
-    SetConfigValue(config, std::string("control.balance.flight=") + (flight ? "true" : "false"));
-    return ReadTrackConfig(config);
-  };
+  auto track_config = [](bool flight) { return FootPlacementInTheAir(std::string("flight=") + (flight ? "true" : "false")); };
   const model::Clip hop = OneLeggedJumps(M_PI / 2);
   auto feet_after = [&](const model::Clip& clip, bool flight, double t0) {
     const TrackConfig tc = track_config(flight);
@@ -638,12 +642,7 @@ TEST(Sampling, FootPlacementMovesOnlyAWalksSwingFoot) {
   // held-up foot): with the key they move exactly as with foot placement off, without it they do
   // not.
   auto feet_after = [&](const model::Clip& clip, const char* balance, double t0) {
-    YAML::Node config = DefaultConfig();
-    SetConfigValue(config, "control.tracker=sampling");
-    SetConfigValue(config, "sim.ground=false");
-    SetConfigValue(config, "character.still_joints=actuated");
-    SetConfigValue(config, std::string("control.balance.") + balance);
-    const TrackConfig tc = ReadTrackConfig(config);
+    const TrackConfig tc = FootPlacementInTheAir(balance);
     return FeetAfterControl(clip, tc, std::lround(t0 * tc.rate), 60, [](mjData* d, const internal::RefStep&) { d->qvel[0] += 0.5; });
   };
   const model::Clip walk = model::ReadMotionFile("configs/motions/walk.yaml");
