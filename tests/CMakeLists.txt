@@ -40,6 +40,8 @@ if(CHARSIM_BUILD_SIM)
 endif()
 charsim_test(app_tests integration app/cli_test.cc app/interop_test.cc app/experiment_test.cc app/errors_test.cc)
 add_dependencies(app_tests charsim)
+# Experiment.ShippedFilesLoad loads configs/experiments through the app library itself.
+target_link_libraries(app_tests PRIVATE charsim_app)
 
 # make install gives a package that another project finds with find_package(charsim).
 # A sanitized build installs sanitized static libraries: the consumer must link the runtimes too.

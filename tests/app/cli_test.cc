@@ -1,5 +1,6 @@
 // The charsim command line: exit codes, messages, no output on bad input, help everywhere.
 #include <gtest/gtest.h>
+#include <fmt/format.h>
 
 #include <filesystem>
 
@@ -192,8 +193,9 @@ TEST(Cli, AKilledRunLeavesNoHalfWrittenOutput) {
   for (int delay_ms : {5, 20, 60}) {
     const std::string target = dir.file("copy.bvh");
     std::filesystem::remove(target);
-    charsim::testing::RunCommand("(" + Cli() + " convert " + big + " " + target + " --fps 2000 & pid=$!; sleep " +
-                                 std::to_string(delay_ms / 1000.0) + "; kill -9 $pid; wait $pid) 2>/dev/null");
+    // (Built with fmt: GCC 12 warns of a false -Wrestrict overlap in "(" + std::string.)
+    charsim::testing::RunCommand(fmt::format("({} convert {} {} --fps 2000 & pid=$!; sleep {}; kill -9 $pid; wait $pid) 2>/dev/null", Cli(), big,
+                                             target, delay_ms / 1000.0));
     if (std::filesystem::exists(target)) {
       // Finished before the kill: then it must be complete and readable.
       EXPECT_EQ(charsim::testing::RunCommand(Cli() + " info " + target, &out), 0) << out;

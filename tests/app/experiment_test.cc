@@ -2,8 +2,13 @@
 // --resume re-runs nothing, a bad key fails before any run starts.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <iostream>
+#include <set>
+#include <vector>
 
+#include "app/experiment.h"
 #include "model/bvh.h"
 #include "tests/test_support.h"
 
@@ -107,6 +112,41 @@ TEST(Experiment, MotionGlobsExpandSorted) {
   charsim::testing::WriteText(dir.file("none.yaml"), "motions: [" + charsim::testing::SourceDir() + "/configs/motions/zz*.yaml]\n");
   EXPECT_EQ(charsim::testing::RunCommand(Cli() + " experiment " + dir.file("none.yaml"), &out), 2);
   EXPECT_NE(out.find("matches no file"), std::string::npos) << out;
+}
+
+// The experiment files shipped in configs/experiments load and check: every key and swept value,
+// and every motion found (a clip renamed in ../shared, or a key renamed in the schema, fails here
+// rather than an hour into a batch). Files that read ../shared are skipped when it is absent.
+TEST(Experiment, ShippedFilesLoad) {
+  const bool shared = !charsim::testing::TrainClips().empty();
+  int loaded = 0, skipped = 0;
+  std::vector<std::filesystem::path> files;
+  for (const auto& entry : std::filesystem::directory_iterator(charsim::testing::SourceDir() + "/configs/experiments")) {
+    if (entry.path().extension() == ".yaml") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  ASSERT_GE(files.size(), 4u);
+  for (const auto& file : files) {
+    if (!shared && ReadText(file.string()).find("shared/mocap") != std::string::npos) {
+      ++skipped;
+      continue;
+    }
+    const app::Experiment e = app::LoadExperiment(file.string());
+    EXPECT_FALSE(e.runs.empty()) << file;
+    ++loaded;
+    if (file.stem() != "sampling_targets") continue;
+    // Issue 5's grid: the six short clips x seeds 0-2, every run with the sampling tracker.
+    EXPECT_EQ(e.runs.size(), 18u);
+    std::set<std::string> motions;
+    for (const app::ExperimentRun& run : e.runs) {
+      EXPECT_EQ(run.config["control"]["tracker"].as<std::string>(), "sampling") << run.id;
+      EXPECT_TRUE(std::filesystem::exists(run.motion)) << run.motion;
+      motions.insert(std::filesystem::path(run.motion).filename().string());
+    }
+    EXPECT_EQ(motions.size(), 6u);
+  }
+  if (skipped > 0 && loaded == 0) GTEST_SKIP() << "../shared/mocap/train is absent: every shipped experiment reads it";
+  if (skipped > 0) std::cout << skipped << " shipped experiment(s) read ../shared/mocap, which is absent: not loaded\n";
 }
 
 }  // namespace
