@@ -4,10 +4,13 @@
 # folder: it runs each target for N seconds on a fresh corpus seeded with ../shared/mocap (edge
 # files and the first 20 kB of each train clip, when present), tests/data/bad and the project's
 # configs. A crash, a leak, a sanitizer report or an input (at most 64 kB) slower than 2 s fails
-# the run.
+# the run. Further arguments name the targets to run (`make test-sanitize-model`: bvh keyframe);
+# none: every target.
 set -euo pipefail
 seconds="${1:-60}"
-build="${2:?usage: fuzz.sh SECONDS BUILD_DIR (make fuzz passes both)}"
+build="${2:?usage: fuzz.sh SECONDS BUILD_DIR [TARGET...] (make fuzz passes the first two)}"
+shift 2
+only=("$@")
 corpus="$build/corpus"
 rm -rf "$corpus"
 mkdir -p "$corpus"/bvh "$corpus"/keyframe "$corpus"/config "$corpus"/experiment
@@ -19,8 +22,12 @@ cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/dat
 cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
 # The targets are the ones tests/fuzz/CMakeLists.txt builds; each needs its seed corpus above.
 [ -f "$build/fuzz/targets.txt" ] || { echo "fuzz: $build/fuzz/targets.txt is missing (run make fuzz)" >&2; exit 1; }
+for t in "${only[@]}"; do
+  grep -qx "$t" "$build/fuzz/targets.txt" || { echo "fuzz: no target '$t' (see tests/fuzz/CMakeLists.txt)" >&2; exit 1; }
+done
 while read -r target; do
   [ -n "$target" ] || continue
+  if [ ${#only[@]} -gt 0 ] && ! printf '%s\n' "${only[@]}" | grep -qx "$target"; then continue; fi
   [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
   [ -d "$corpus/$target" ] || { echo "fuzz: no seed corpus for the target $target (add one to scripts/fuzz.sh)" >&2; exit 1; }
   echo "fuzz: $target for ${seconds} s"
