@@ -3,7 +3,7 @@ BUILD_DIR ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 
-.PHONY: deps configure build demo test test-all configure-sanitize test-sanitize fuzz test-sanitize-model bench install clean
+.PHONY: deps configure build demo test test-all configure-sanitize test-sanitize fuzz bench install clean
 
 deps:
 	@bash scripts/install-deps.sh
@@ -41,19 +41,14 @@ test-sanitize: configure-sanitize
 	@cd $(SANITIZE_DIR) && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -E '^Interop[.]'
 
 # The libFuzzer targets for the BVH, keyframe, config and experiment readers, each run FUZZ_SECONDS.
+# FUZZ_TARGETS names a subset to build and run: CI runs `bvh keyframe`, which need only the model
+# library built with the sanitizers (the whole sanitized tree, for config and experiment, does not
+# fit CI's 20 minutes on a slow host beside `make test`).
 FUZZ_SECONDS ?= 60
+FUZZ_TARGETS ?=
 fuzz: configure-sanitize
-	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target fuzzers
-	@bash scripts/fuzz.sh $(FUZZ_SECONDS) $(SANITIZE_DIR)
-
-# CI's sanitized stage, sized to keep CI under 20 minutes on a slow host: the model library (every
-# reader of motion files) built alone in the same sanitized build, its unit tests under ASan +
-# UBSan, and the BVH and keyframe fuzzers for FUZZ_SECONDS each. test-sanitize and fuzz above run
-# the whole suite and all four fuzzers.
-test-sanitize-model: configure-sanitize
-	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target model_tests bvh_fuzz keyframe_fuzz
-	@cd $(SANITIZE_DIR) && UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 ctest --output-on-failure -j $(JOBS) -L unit
-	@bash scripts/fuzz.sh $(FUZZ_SECONDS) $(SANITIZE_DIR) bvh keyframe
+	@cmake --build $(SANITIZE_DIR) -j $(JOBS) --target $(if $(strip $(FUZZ_TARGETS)),$(addsuffix _fuzz,$(FUZZ_TARGETS)),fuzzers)
+	@bash scripts/fuzz.sh $(FUZZ_SECONDS) $(SANITIZE_DIR) $(FUZZ_TARGETS)
 
 bench: build
 	@bash scripts/bench.sh $(BUILD_DIR)

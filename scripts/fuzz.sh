@@ -4,8 +4,8 @@
 # folder: it runs each target for N seconds on a fresh corpus seeded with ../shared/mocap (edge
 # files and the first 20 kB of each train clip, when present), tests/data/bad and the project's
 # configs. A crash, a leak, a sanitizer report or an input (at most 64 kB) slower than 2 s fails
-# the run. Further arguments name the targets to run (`make test-sanitize-model`: bvh keyframe);
-# none: every target.
+# the run. Further arguments name the targets to run (make fuzz passes FUZZ_TARGETS; CI: bvh
+# keyframe); none: every target.
 set -euo pipefail
 seconds="${1:-60}"
 build="${2:?usage: fuzz.sh SECONDS BUILD_DIR [TARGET...] (make fuzz passes the first two)}"

@@ -7,7 +7,7 @@ foreach(target ${CHARSIM_FUZZ_TARGETS})
   add_executable(${target}_fuzz ${target}_fuzz.cc)
   target_include_directories(${target}_fuzz PRIVATE ${PROJECT_SOURCE_DIR})
   # Each links only what its reader needs: the BVH and keyframe targets build with the model
-  # library alone (`make test-sanitize-model`, CI's sanitized stage, builds nothing else).
+  # library alone (CI's `make fuzz FUZZ_TARGETS="bvh keyframe"` builds nothing else).
   if(target STREQUAL "experiment")
     target_link_libraries(${target}_fuzz PRIVATE charsim_app)
   elseif(target STREQUAL "config")
