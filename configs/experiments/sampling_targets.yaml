@@ -1,8 +1,9 @@
 # Issue 5's targets, as a batch: the sampling tracker (no external force) on the six short train
 # clips that walk, run or jump, seeds 0-2 (18 runs; from ../shared/mocap/train). With --jobs 2
-# each run gets one search thread (the bits do not depend on it); expect about 1.5 h on this
-# 2-core VM on a fast hour. results.csv has one row per run (success, mpjpe_m, backtracks, ...);
-# the summary gives the mean over all 18. The two long clips are in sampling_targets_long.yaml.
+# each run gets one search thread (the bits do not depend on it); expect 1.5-2 h on this 2-core
+# VM (from the twenty-fifth session's runs). results.csv has one row per run (success, mpjpe_m,
+# backtracks, ...); the summary gives the mean over all 18. The two long clips are in
+# sampling_targets_long.yaml.
 #   charsim experiment configs/experiments/sampling_targets.yaml --jobs 2
 description: the sampling tracker on the short walking, running and jumping train clips, seeds 0-2
 motions:

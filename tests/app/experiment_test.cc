@@ -1,5 +1,5 @@
 // charsim experiment: a 2x2 sweep over two project clips, shards merged equal the full run,
-// --resume re-runs nothing, a bad key fails before any run starts.
+// --resume re-runs nothing, a bad key fails before any run starts, the shipped files load.
 #include <gtest/gtest.h>
 
 #include <algorithm>
