@@ -145,7 +145,7 @@ TEST(Experiment, ShippedFilesLoad) {
     }
     EXPECT_EQ(motions.size(), 6u);
   }
-  if (skipped > 0 && loaded == 0) GTEST_SKIP() << "../shared/mocap/train is absent: every shipped experiment reads it";
+  EXPECT_GT(loaded, 0) << "gains.yaml reads only the project's own motions";
   if (skipped > 0) std::cout << skipped << " shipped experiment(s) read ../shared/mocap, which is absent: not loaded\n";
 }
 
