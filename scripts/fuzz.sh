@@ -22,12 +22,14 @@ cp configs/*.yaml configs/characters/*.yaml configs/experiments/*.yaml tests/dat
 cp configs/experiments/*.yaml tests/data/bad/experiment_*.yaml "$corpus/experiment/"
 # The targets are the ones tests/fuzz/CMakeLists.txt builds; each needs its seed corpus above.
 [ -f "$build/fuzz/targets.txt" ] || { echo "fuzz: $build/fuzz/targets.txt is missing (run make fuzz)" >&2; exit 1; }
-for t in "${only[@]}"; do
-  grep -qx "$t" "$build/fuzz/targets.txt" || { echo "fuzz: no target '$t' (see tests/fuzz/CMakeLists.txt)" >&2; exit 1; }
-done
-while read -r target; do
-  [ -n "$target" ] || continue
-  if [ ${#only[@]} -gt 0 ] && ! printf '%s\n' "${only[@]}" | grep -qx "$target"; then continue; fi
+if [ ${#only[@]} -eq 0 ]; then
+  mapfile -t only < <(grep -v '^$' "$build/fuzz/targets.txt")
+else
+  for t in "${only[@]}"; do
+    grep -qx "$t" "$build/fuzz/targets.txt" || { echo "fuzz: no target '$t' (see tests/fuzz/CMakeLists.txt)" >&2; exit 1; }
+  done
+fi
+for target in "${only[@]}"; do
   [ -x "$build/fuzz/${target}_fuzz" ] || { echo "fuzz: $build/fuzz/${target}_fuzz is not built (run make fuzz)" >&2; exit 1; }
   [ -d "$corpus/$target" ] || { echo "fuzz: no seed corpus for the target $target (add one to scripts/fuzz.sh)" >&2; exit 1; }
   echo "fuzz: $target for ${seconds} s"
@@ -38,5 +40,5 @@ while read -r target; do
     echo "fuzz: $target found a failing input:" crash-* leak-* timeout-* oom-* >&2
     exit 1
   fi
-done < "$build/fuzz/targets.txt"
+done
 echo "fuzz: no findings"
