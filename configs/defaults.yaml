@@ -182,6 +182,7 @@ control:
       foot_rotation: 0       # the feet's world orientation: mean over the foot bodies of the angle to the
                              #   reference's, rad² (a stance foot turned about the leg). 0.25 helped milad
                              #   (0.050 -> 0.038 m) but cost the unseen matlab walk 0.01 m: see the README
+      body: 100              # every body's world position, mean m² over the bodies (the mpjpe's measure)
 
 fall:                        # see DESIGN.md: the metric `success`
   contact_height: 0.10       # m: a segment touching the ground while its reference is this high

@@ -243,12 +243,18 @@ struct Search {
       }
       if (!foot_bodies.empty()) foot_rot /= foot_bodies.size();
     }
+    // Every body's world position against the reference's (the mpjpe's own measure, squared).
+    double body = 0;
+    if (sc.w_body > 0) {
+      for (int b = 1; b < m->nbody; ++b) body += (Vector3d(d->xpos + 3 * b) - Vector3d(ref.body_pos.data() + 3 * b)).squaredNorm();
+      body /= std::max(1, m->nbody - 1);
+    }
     double corr = 0;
     for (double c : w.correction) corr += c * c;
     if (!w.correction.empty()) corr /= w.correction.size();
     return sc.w_correction * corr + sc.w_pose * pose + sc.w_root * root_err + sc.w_root_rotation * rot * rot + sc.w_com * com_err + sc.w_com_velocity * com_vel +
            sc.w_end_effector * ee + sc.w_contact * contact + sc.w_effort * effort + sc.w_local * local +
-           sc.w_foot_rotation * foot_rot;
+           sc.w_foot_rotation * foot_rot + sc.w_body * body;
   }
 };
 

@@ -221,7 +221,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
                                                      {"com", &sc.w_com}, {"com_velocity", &sc.w_com_velocity}, {"end_effector", &sc.w_end_effector},
                                                      {"contact", &sc.w_contact}, {"effort", &sc.w_effort},
                                                      {"correction", &sc.w_correction}, {"local", &sc.w_local},
-                                                     {"foot_rotation", &sc.w_foot_rotation}};
+                                                     {"foot_rotation", &sc.w_foot_rotation}, {"body", &sc.w_body}};
   for (const auto& [key, dst] : weights) {
     *dst = ReadDouble(wn[key], f, std::string("control.sampling.weights.") + key);
     if (*dst < 0) throw InputError(f, LineOf(wn[key]), fmt::format("expected a non-negative control.sampling.weights.{}", key));

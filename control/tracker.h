@@ -130,7 +130,7 @@ struct SamplingConfig {
   // With base id: spreads of corrections of the root's target position (m) and orientation (rad).
   double sigma_root_position = 0, sigma_root_rotation = 0;
   double w_pose = 1, w_root = 30, w_root_rotation = 2, w_com = 10, w_com_velocity = 1, w_end_effector = 5, w_contact = 0.5,
-         w_effort = 0.01, w_correction = 1, w_local = 0, w_foot_rotation = 0;
+         w_effort = 0.01, w_correction = 1, w_local = 0, w_foot_rotation = 0, w_body = 100;
 };
 
 // Everything a track job reads from the effective config.

@@ -108,6 +108,23 @@ TEST(Sampling, TheFootRotationWeightTurnsTheFeetAsTheReferenceDoes) {
   EXPECT_LT(with, 0.7 * without) << with << " vs " << without;
 }
 
+TEST(Sampling, TheBodyWeightKeepsEveryBodyNearerTheReference) {
+  // weights.body scores every body's world position against the reference's (the measure the
+  // mpjpe averages, squared). Off, the search weighs joint angles, the root, the COM and the end
+  // effectors only; on, the simulated bodies stay nearer the reference's.
+  const model::Clip clip = ShortWalk(0.6);
+  auto run = [&](const std::string& weight) {
+    YAML::Node config = SmallSearch();
+    SetConfigValue(config, "control.sampling.weights.body=" + weight);
+    const TrackResult r = Track(clip, config);
+    EXPECT_TRUE(r.report["success"].get<bool>()) << weight;
+    EXPECT_EQ(r.report["config"]["control"]["sampling"]["weights"]["body"].get<double>(), std::stod(weight));
+    return r.report["mpjpe_m"].get<double>();
+  };
+  const double without = run("0"), with = run("300");
+  EXPECT_LT(with, 0.85 * without) << with << " vs " << without;
+}
+
 TEST(Sampling, UsesNoExternalForceAndReplaysItsSearchExactly) {
   const model::Clip clip = ShortWalk(0.6);
   const TrackResult r = Track(clip, SmallSearch());
@@ -390,8 +407,9 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
   // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
-  // (With the feet's orientation scored, weights.foot_rotation 0.25, this seed no longer loses
-  // its pose: the test pins the cost that did, 0, whatever the default.)
+  // (With the feet's orientation scored, weights.foot_rotation 0.25, or every body's position,
+  // weights.body 100 since the twenty-eighth session, this seed no longer loses its pose: the
+  // test pins the costs that did, 0, whatever the defaults.)
   CHARSIM_REQUIRE_SHARED();
   CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/sfu_0005_walking001.bvh");
@@ -399,6 +417,7 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "seed=3");
   SetConfigValue(config, "control.sampling.weights.foot_rotation=0");
+  SetConfigValue(config, "control.sampling.weights.body=0");
   const TrackResult r = Track(clip, config, Threads(2));
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
   EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
