@@ -174,13 +174,17 @@ struct Search {
   // The pose's error: the mean distance of the bodies from where the reference has them relative
   // to the root (world axes: a turned root counts).
   // With `squared`, the mean squared distance (weights.local).
-  double LocalError(const mjData* d, const RefStep& ref, bool squared = false) const {
+  double LocalError(const mjData* d, const RefStep& ref, bool squared = false) const { return BodyError(d, ref, false, squared); }
+  // The bodies' mean distance (squared: mean squared distance) from the reference's: relative to
+  // the root, the root left out (LocalError), or with `world` in the world, every body counted.
+  double BodyError(const mjData* d, const RefStep& ref, bool world, bool squared) const {
     const int root = m->jnt_bodyid[0];
-    const Vector3d p0(d->xpos + 3 * root), r0(ref.body_pos.data() + 3 * root);
+    const Vector3d p0 = world ? Vector3d::Zero() : Vector3d(d->xpos + 3 * root);
+    const Vector3d r0 = world ? Vector3d::Zero() : Vector3d(ref.body_pos.data() + 3 * root);
     double sum = 0;
     int n = 0;
     for (int b = 1; b < m->nbody; ++b) {
-      if (b == root) continue;
+      if (b == root && !world) continue;
       const Vector3d e = (Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0);
       sum += squared ? e.squaredNorm() : e.norm();
       ++n;
@@ -244,11 +248,7 @@ struct Search {
       if (!foot_bodies.empty()) foot_rot /= foot_bodies.size();
     }
     // Every body's world position against the reference's (the mpjpe's own measure, squared).
-    double body = 0;
-    if (sc.w_body > 0) {
-      for (int b = 1; b < m->nbody; ++b) body += (Vector3d(d->xpos + 3 * b) - Vector3d(ref.body_pos.data() + 3 * b)).squaredNorm();
-      body /= std::max(1, m->nbody - 1);
-    }
+    const double body = sc.w_body > 0 ? BodyError(d, ref, true, true) : 0.0;
     double corr = 0;
     for (double c : w.correction) corr += c * c;
     if (!w.correction.empty()) corr /= w.correction.size();
