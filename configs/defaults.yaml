@@ -164,6 +164,13 @@ control:
                              #   more: a jump, a hop, a run; no window of the five walks measured is):
                              #   the hop, fair1 and CMU 01_01 gain, the run loses a little (see the README)
     escalate_samples: 2      # (whole, 1-8)
+    restarts: 1              # whole searches per clip, each with random streams of its own (the seed mixed
+                             #   with its index; the first is the seed's own), the one kept that commits the
+                             #   fewest falling windows, then has the lowest cost_final (whole, 1-100)
+    flight_restarts: 3       # where the reference is in flight somewhere (a jump, a hop, a run: see
+                             #   escalate_flight; no walk measured is), this many instead, where more: the
+                             #   hop's seeds 0 / 1 0.0595 / 0.049 -> 0.051 / 0.049 m, the run's 0.063 / 0.059 ->
+                             #   0.062 / 0.057, at three times the search (see the README); 1: one search
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

@@ -102,6 +102,7 @@ struct Search {
   std::vector<double> sigma;  // per corrected DoF
   std::vector<int> effector_bodies, foot_geoms, foot_bodies;
   double total_mass = 1;
+  bool reference_flies = false;  // some control step's reference is in flight (InFlight)
 
   // Whether the reference is in flight at `ref` (control.sampling.escalate_flight): no foot geom
   // within kHoldHeight of the ground, and its centre of mass falling at kFlightAccel of gravity or
@@ -260,8 +261,15 @@ struct Search {
 
 }  // namespace
 
-SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
-                                  long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt) {
+namespace {
+
+// The whole searches a clip gets (control.sampling.restarts, flight_restarts).
+int Restarts(const SamplingConfig& sc, bool reference_flies) { return std::max(sc.restarts, reference_flies ? sc.flight_restarts : 1); }
+
+// One whole search with the seed `seed`, the restart-th (from 0; for the progress line).
+SamplingOutcome SearchOnce(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
+                           long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt, uint64_t seed,
+                           int restart) {
   const auto wall_start = std::chrono::steady_clock::now();
   const mjModel* m = compiled.model();
   const SamplingConfig& sc = tc.sampling;
@@ -310,6 +318,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     }
   }
   const int dims = static_cast<int>(s.dofs.size());
+  for (long k = 0; k < s.n_control && !s.reference_flies; ++k) s.reference_flies = s.InFlight(s.refs[k]);
 
   int threads = hooks.threads > 0 ? hooks.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   threads = std::max(1, std::min(threads, sc.samples));
@@ -330,6 +339,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   out.plan.dims = dims;
   out.plan_dofs = s.dofs;
   out.samples_per_window = sc.samples * sc.iterations;
+  out.reference_flies = s.reference_flies;
   const long n_windows = (s.n_control + s.window_steps - 1) / s.window_steps;
 
   // The search's tree, a layer per window boundary: layers[w] holds the survivors before window
@@ -431,7 +441,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     for (int it = 0; it < sc.iterations; ++it) {
       for (int j = 0; j < total; ++j) {
         const int n = j / per, local = j % per;
-        Normal normal(StreamSeed(tc.seed, w, attempts[w], it, j));
+        Normal normal(StreamSeed(seed, w, attempts[w], it, j));
         cand[j].c.resize(dims);
         cand[j].node = n;
         cand[j].id = sc.base_mixed ? local % 2 == 0 : sc.base_id;
@@ -656,7 +666,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
       const Node& best = layers.back()[0];
       const double rate = wall > 0 ? done_s / wall : 0.0;
       const double eta = rate > 0 ? (s.n_control * control_dt - done_s) / rate : 0.0;
-      hooks.status(fmt::format("sampling: window {}/{}  best cost {:.3g}{}  backtracks {}  {:.2f} clip-s per wall-s  ETA {:.0f} s", w, n_windows,
+      const int restarts = Restarts(sc, s.reference_flies);
+      const std::string run = restarts > 1 ? fmt::format("search {}/{}  ", restart + 1, restarts) : std::string();
+      hooks.status(fmt::format("sampling: {}window {}/{}  best cost {:.3g}{}  backtracks {}  {:.2f} clip-s per wall-s  ETA {:.0f} s", run, w, n_windows,
                                best.cost, best.failed ? " (fell)" : "", out.backtracks, rate, eta));
     }
   }
@@ -681,6 +693,38 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   out.qpos_end.assign(last.v.begin(), last.v.begin() + m->nq);
   out.qvel_end.assign(last.v.begin() + m->nq, last.v.begin() + m->nq + m->nv);
   return out;
+}
+
+}  // namespace
+
+SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
+                                  long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt) {
+  const SamplingConfig& sc = tc.sampling;
+  SamplingOutcome best = SearchOnce(clip, compiled, tc, t0, n_steps, control_every, hooks, belt, tc.seed, 0);
+  // Where the reference is in flight somewhere (a jump, a hop, a run), flight_restarts searches
+  // where more: a walk (never in flight) keeps its speed and its bits.
+  const int restarts = Restarts(sc, best.reference_flies);
+  best.restart_costs.assign(1, best.cost_final);
+  long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
+  std::vector<double> costs = best.restart_costs;
+  int chosen = 0;
+  for (int r = 1; r < restarts; ++r) {
+    // Each further search has its own streams: the seed mixed with the restart's index.
+    SamplingOutcome o = SearchOnce(clip, compiled, tc, t0, n_steps, control_every, hooks, belt, Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r);
+    rollout_steps += o.rollout_steps;
+    pruned += o.pruned_rollouts;
+    costs.push_back(o.cost_final);
+    // The fewest windows committed with a fall, then the lowest cost (the first on a tie).
+    if (o.failed_windows < best.failed_windows || (o.failed_windows == best.failed_windows && o.cost_final < best.cost_final)) {
+      best = std::move(o);
+      chosen = r;
+    }
+  }
+  best.rollout_steps = rollout_steps;
+  best.pruned_rollouts = pruned;
+  best.restart_costs = std::move(costs);
+  best.restart_chosen = chosen;
+  return best;
 }
 
 }  // namespace charsim::control::internal

@@ -25,6 +25,11 @@ struct SamplingOutcome {
   double cost_final = 0;        // mean cost per scored step of the committed run
   int failed_windows = 0;       // committed windows whose best sample still fell
   std::vector<double> qpos_end, qvel_end;  // the committed final state, to check the replay
+  bool reference_flies = false;            // the reference is in flight somewhere (flight_restarts)
+  // The whole searches run (control.sampling.restarts / flight_restarts), each one's cost_final,
+  // and the one kept (its numbers above; rollout_steps and pruned_rollouts count them all).
+  std::vector<double> restart_costs;
+  int restart_chosen = 0;
 };
 
 struct SearchHooks {
@@ -33,7 +38,9 @@ struct SearchHooks {
   int threads = 0;
 };
 
-// Searches from the initial state over `n_steps` physics steps.
+// Searches from the initial state over `n_steps` physics steps: control.sampling.restarts whole
+// searches (flight_restarts where the reference is ever in flight), each with streams of its own,
+// keeping the one with the fewest falling windows, then the lowest cost.
 SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& config,
                                   double t0, long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt = nullptr);
 

@@ -207,6 +207,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   }
   sc.escalate_flight = ReadBool(sn["escalate_flight"], f, "control.sampling.escalate_flight");
   sc.escalate_samples = whole("escalate_samples", 1, 8);
+  sc.restarts = whole("restarts", 1, 100);
+  sc.flight_restarts = whole("flight_restarts", 1, 100);
   sc.contact_stance = read_stance(sn["contact_stance"], "control.sampling.contact_stance");
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
@@ -561,6 +563,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["rollout_steps"] = sampling->rollout_steps;
     r["pruned_rollouts"] = sampling->pruned_rollouts;
     r["cost_final"] = sampling->cost_final;
+    r["restart_costs"] = sampling->restart_costs;
+    r["restart_chosen"] = sampling->restart_chosen;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);
     r["search_s"] = search_s;

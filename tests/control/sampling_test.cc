@@ -2,6 +2,7 @@
 // replay of the search's choices, state copies that continue a simulation bit for bit.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <functional>
 #include <sstream>
 
@@ -29,12 +30,13 @@ model::Clip ShortWalk(double seconds) {
 }
 
 // A small search (fast enough for a unit test) on the sampling tracker: one line of windows
-// (survivors 1) with the same samples when backed up, unless a test says otherwise.
+// (survivors 1) with the same samples when backed up and one search (flight_restarts 1), unless a
+// test says otherwise.
 YAML::Node SmallSearch(uint64_t seed = 7) {
   YAML::Node config = DefaultConfig();
   for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=6", "control.sampling.iterations=2",
                               "control.sampling.elites=2", "control.sampling.lookahead=0.1", "control.sampling.survivors=1",
-                              "control.sampling.backtrack_samples=1"}) {
+                              "control.sampling.backtrack_samples=1", "control.sampling.flight_restarts=1"}) {
     SetConfigValue(config, s);
   }
   SetConfigValue(config, "seed=" + std::to_string(seed));
@@ -877,6 +879,46 @@ TEST(Sampling, StanceRulesTellHoveringAndSlidingFeet) {
   EXPECT_TRUE(internal::NeedsIdReference(tc));
 }
 
+TEST(Sampling, RestartsKeepTheLowestCostSearch) {
+  // control.sampling.restarts: whole searches with streams of their own, the lowest cost_final
+  // kept (none of the walk's windows falls). The first search is the seed's own, so its cost is a
+  // single search's to the bit; the result does not depend on the threads.
+  const model::Clip walk = ShortWalk(0.6);
+  const TrackResult one = Track(walk, SmallSearch(), Threads(1));
+  YAML::Node three = SmallSearch();
+  SetConfigValue(three, "control.sampling.restarts=3");
+  const TrackResult a = Track(walk, three, Threads(1));
+  const TrackResult b = Track(walk, three, Threads(2));
+  EXPECT_EQ(Bvh(walk, a), Bvh(walk, b));
+  const std::vector<double> costs = a.report["restart_costs"].get<std::vector<double>>();
+  ASSERT_EQ(costs.size(), 3u);
+  EXPECT_EQ(costs[0], one.report["cost_final"].get<double>());
+  EXPECT_NE(costs[0], costs[1]);
+  EXPECT_NE(costs[1], costs[2]);
+  ASSERT_EQ(a.report["failed_windows"].get<int>(), 0);
+  const int chosen = a.report["restart_chosen"].get<int>();
+  EXPECT_EQ(a.report["cost_final"].get<double>(), costs[chosen]);
+  EXPECT_EQ(costs[chosen], *std::min_element(costs.begin(), costs.end()));
+  EXPECT_EQ(chosen == 0, Bvh(walk, a) == Bvh(walk, one));
+  EXPECT_TRUE(a.report["replay_exact"].get<bool>());
+  // rollout_steps counts all three searches.
+  EXPECT_GT(a.report["rollout_steps"].get<long>(), 2 * one.report["rollout_steps"].get<long>());
+  // flight_restarts: only where the reference is in flight somewhere. The walk never is: one
+  // search, the same bits; the jumping stand is (see the test above): three.
+  YAML::Node flight = SmallSearch();
+  SetConfigValue(flight, "control.sampling.flight_restarts=3");
+  const TrackResult c = Track(walk, flight, Threads(1));
+  EXPECT_EQ(c.report["restart_costs"].size(), 1u);
+  EXPECT_EQ(Bvh(walk, c), Bvh(walk, one));
+  YAML::Node quick = YAML::Clone(flight);
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0"}) {
+    SetConfigValue(quick, v);
+  }
+  const model::Clip jump = testing::MovedStand(0.6, JumpOffset);
+  const TrackResult d = Track(jump, quick, Threads(1));
+  EXPECT_EQ(d.report["restart_costs"].size(), 3u) << d.report.dump(2);
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
@@ -886,6 +928,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.lost_pose=-0.1",
                                 "control.sampling.max_lost_backtracks=-1", "control.sampling.escalate_pose=-0.01",
                                 "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
+                                "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
