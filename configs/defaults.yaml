@@ -167,10 +167,10 @@ control:
     restarts: 1              # whole searches per clip, each with random streams of its own (the seed mixed
                              #   with its index; the first is the seed's own), the one kept that commits the
                              #   fewest falling windows, then has the lowest cost_final (whole, 1-100)
-    flight_restarts: 3       # where the reference is in flight somewhere (a jump, a hop, a run: see
+    flight_restarts: 5       # where the reference is in flight somewhere (a jump, a hop, a run: see
                              #   escalate_flight; no walk measured is), this many instead, where more: the
-                             #   hop's seeds 0 / 1 0.0595 / 0.049 -> 0.051 / 0.049 m, the run's 0.063 / 0.059 ->
-                             #   0.062 / 0.057, at three times the search (see the README); 1: one search
+                             #   hop's seeds 0-2 0.0595 / 0.049 / 0.054 -> 0.046 / 0.049 / 0.049 m (3: 0.051 /
+                             #   0.049 / 0.051), at five times the search there (see the README); 1: one search
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

@@ -125,7 +125,7 @@ struct SamplingConfig {
   // Whole searches per clip, each with its own random streams, the lowest-cost one kept (a search's
   // outcome moves by 10-20 % between seeds); flight_restarts where the reference is ever in flight
   // (a jump, a hop, a run), where more.
-  int restarts = 1, flight_restarts = 3;
+  int restarts = 1, flight_restarts = 5;
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)
