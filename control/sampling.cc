@@ -102,7 +102,6 @@ struct Search {
   std::vector<double> sigma;  // per corrected DoF
   std::vector<int> effector_bodies, foot_geoms, foot_bodies;
   double total_mass = 1;
-  bool reference_flies = false;  // some control step's reference is in flight (InFlight)
 
   // Whether the reference is in flight at `ref` (control.sampling.escalate_flight): no foot geom
   // within kHoldHeight of the ground, and its centre of mass falling at kFlightAccel of gravity or
@@ -263,83 +262,24 @@ struct Search {
 
 namespace {
 
-// The whole searches a clip gets (control.sampling.restarts, flight_restarts).
-int Restarts(const SamplingConfig& sc, bool reference_flies) { return std::max(sc.restarts, reference_flies ? sc.flight_restarts : 1); }
-
-// One whole search with the seed `seed`, the restart-th (from 0; for the progress line).
-SamplingOutcome SearchOnce(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
-                           long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt, uint64_t seed,
-                           int restart) {
+// One whole search of the clip set up in `s` (the reference, the corrected DoFs; `initial` is its
+// first step, the initial state's) with the seed `seed` and `s`'s workers: the restart-th of
+// `restarts` (from 0; for the progress line).
+SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<Worker>& workers, const SearchHooks& hooks, uint64_t seed,
+                           int restart, int restarts) {
   const auto wall_start = std::chrono::steady_clock::now();
-  const mjModel* m = compiled.model();
-  const SamplingConfig& sc = tc.sampling;
-  const double control_dt = control_every * m->opt.timestep;
-  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, {}, compiled.total_mass()};
-  s.n_control = (n_steps + control_every - 1) / control_every;
-  s.window_steps = std::max(1L, std::lround(sc.window / control_dt));
-  s.lookahead_steps = std::max(0L, std::lround(sc.lookahead / control_dt));
-
-  // The reference, computed in the order Track computes it (so the values are the same bits):
-  // step 0 twice (the initial state, then the first control step), then 1, 2, ...
-  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc), belt);
-  const RefStep initial = stream.Next(0);
-  const long n_refs = s.n_control + s.lookahead_steps + 1;
-  s.refs.reserve(n_refs);
-  for (long k = 0; k < n_refs; ++k) s.refs.push_back(stream.Next(k));
-
-  // Corrected DoFs: the actuated DoFs of the roles with a sigma.
-  for (size_t j = 0; j < compiled.joints().size(); ++j) {
-    const sim::JointDofs& jd = compiled.joints()[j];
-    const double sg = sc.sigma[static_cast<int>(compiled.segments()[j + 1].role)];
-    if (sg <= 0 || jd.count == 0) continue;
-    for (int k = 0; k < jd.count; ++k) {
-      s.dofs.push_back(jd.dof_adr + k);
-      s.sigma.push_back(sg);
-    }
-  }
-  // With the id law the root's target may move too (position, then orientation).
-  if (LawIsId(tc) && m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE) {
-    for (int k = 0; k < 6; ++k) {
-      const double sg = k < 3 ? sc.sigma_root_position : sc.sigma_root_rotation;
-      if (sg <= 0) continue;
-      s.dofs.push_back(k);
-      s.sigma.push_back(sg);
-    }
-  }
-  for (const sim::SegmentInfo& seg : compiled.segments()) {
-    if (seg.body < 0) continue;
-    if (seg.role == sim::Role::kHand || seg.role == sim::Role::kFoot || seg.role == sim::Role::kHead) s.effector_bodies.push_back(seg.body);
-    if (seg.role == sim::Role::kFoot) s.foot_bodies.push_back(seg.body);
-  }
-  for (int g = 0; g < m->ngeom; ++g) {
-    const int b = m->geom_bodyid[g];
-    for (const sim::SegmentInfo& seg : compiled.segments()) {
-      if (seg.body == b && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) s.foot_geoms.push_back(g);
-    }
-  }
+  const mjModel* m = s.m;
+  const SamplingConfig& sc = s.sc;
+  const double control_dt = s.control_every * m->opt.timestep;
+  const long n_steps = s.n_steps;
   const int dims = static_cast<int>(s.dofs.size());
-  for (long k = 0; k < s.n_control && !s.reference_flies; ++k) s.reference_flies = s.InFlight(s.refs[k]);
-
-  int threads = hooks.threads > 0 ? hooks.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = std::max(1, std::min(threads, sc.samples));
-  std::vector<Worker> workers(threads);
-  for (Worker& w : workers) {
-    w.data.reset(mj_makeData(m));
-    w.controller = std::make_unique<Controller>(compiled, tc);
-    w.controller->corrected_dofs = s.dofs;
-    if (sc.base_mixed) {
-      w.controller_id = std::make_unique<Controller>(compiled, IdVariant(tc));
-      w.controller_id->corrected_dofs = s.dofs;
-    }
-    w.correction.assign(dims, 0.0);
-  }
+  const int threads = static_cast<int>(workers.size());
 
   SamplingOutcome out;
   out.plan.window_steps = s.window_steps;
   out.plan.dims = dims;
   out.plan_dofs = s.dofs;
   out.samples_per_window = sc.samples * sc.iterations;
-  out.reference_flies = s.reference_flies;
   const long n_windows = (s.n_control + s.window_steps - 1) / s.window_steps;
 
   // The search's tree, a layer per window boundary: layers[w] holds the survivors before window
@@ -666,7 +606,6 @@ SamplingOutcome SearchOnce(const model::Clip& clip, const sim::CompiledModel& co
       const Node& best = layers.back()[0];
       const double rate = wall > 0 ? done_s / wall : 0.0;
       const double eta = rate > 0 ? (s.n_control * control_dt - done_s) / rate : 0.0;
-      const int restarts = Restarts(sc, s.reference_flies);
       const std::string run = restarts > 1 ? fmt::format("search {}/{}  ", restart + 1, restarts) : std::string();
       hooks.status(fmt::format("sampling: {}window {}/{}  best cost {:.3g}{}  backtracks {}  {:.2f} clip-s per wall-s  ETA {:.0f} s", run, w, n_windows,
                                best.cost, best.failed ? " (fell)" : "", out.backtracks, rate, eta));
@@ -699,18 +638,81 @@ SamplingOutcome SearchOnce(const model::Clip& clip, const sim::CompiledModel& co
 
 SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
                                   long n_steps, int control_every, const SearchHooks& hooks, const sim::Belt* belt) {
+  // What every search of the clip shares: the reference, the corrected DoFs, the workers.
+  const mjModel* m = compiled.model();
   const SamplingConfig& sc = tc.sampling;
-  SamplingOutcome best = SearchOnce(clip, compiled, tc, t0, n_steps, control_every, hooks, belt, tc.seed, 0);
+  const double control_dt = control_every * m->opt.timestep;
+  Search s{compiled, m, tc, sc, n_steps, control_every, 0, 0, 0, {}, {}, {}, {}, {}, {}, compiled.total_mass()};
+  s.n_control = (n_steps + control_every - 1) / control_every;
+  s.window_steps = std::max(1L, std::lround(sc.window / control_dt));
+  s.lookahead_steps = std::max(0L, std::lround(sc.lookahead / control_dt));
+
+  // The reference, computed in the order Track computes it (so the values are the same bits):
+  // step 0 twice (the initial state, then the first control step), then 1, 2, ...
+  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc), belt);
+  const RefStep initial = stream.Next(0);
+  const long n_refs = s.n_control + s.lookahead_steps + 1;
+  s.refs.reserve(n_refs);
+  for (long k = 0; k < n_refs; ++k) s.refs.push_back(stream.Next(k));
+
+  // Corrected DoFs: the actuated DoFs of the roles with a sigma.
+  for (size_t j = 0; j < compiled.joints().size(); ++j) {
+    const sim::JointDofs& jd = compiled.joints()[j];
+    const double sg = sc.sigma[static_cast<int>(compiled.segments()[j + 1].role)];
+    if (sg <= 0 || jd.count == 0) continue;
+    for (int k = 0; k < jd.count; ++k) {
+      s.dofs.push_back(jd.dof_adr + k);
+      s.sigma.push_back(sg);
+    }
+  }
+  // With the id law the root's target may move too (position, then orientation).
+  if (LawIsId(tc) && m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE) {
+    for (int k = 0; k < 6; ++k) {
+      const double sg = k < 3 ? sc.sigma_root_position : sc.sigma_root_rotation;
+      if (sg <= 0) continue;
+      s.dofs.push_back(k);
+      s.sigma.push_back(sg);
+    }
+  }
+  for (const sim::SegmentInfo& seg : compiled.segments()) {
+    if (seg.body < 0) continue;
+    if (seg.role == sim::Role::kHand || seg.role == sim::Role::kFoot || seg.role == sim::Role::kHead) s.effector_bodies.push_back(seg.body);
+    if (seg.role == sim::Role::kFoot) s.foot_bodies.push_back(seg.body);
+  }
+  for (int g = 0; g < m->ngeom; ++g) {
+    const int b = m->geom_bodyid[g];
+    for (const sim::SegmentInfo& seg : compiled.segments()) {
+      if (seg.body == b && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) s.foot_geoms.push_back(g);
+    }
+  }
+  const int dims = static_cast<int>(s.dofs.size());
+
+  int threads = hooks.threads > 0 ? hooks.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  threads = std::max(1, std::min(threads, sc.samples));
+  std::vector<Worker> workers(threads);
+  for (Worker& w : workers) {
+    w.data.reset(mj_makeData(m));
+    w.controller = std::make_unique<Controller>(compiled, tc);
+    w.controller->corrected_dofs = s.dofs;
+    if (sc.base_mixed) {
+      w.controller_id = std::make_unique<Controller>(compiled, IdVariant(tc));
+      w.controller_id->corrected_dofs = s.dofs;
+    }
+    w.correction.assign(dims, 0.0);
+  }
+
   // Where the reference is in flight somewhere (a jump, a hop, a run), flight_restarts searches
   // where more: a walk (never in flight) keeps its speed and its bits.
-  const int restarts = Restarts(sc, best.reference_flies);
-  best.restart_costs.assign(1, best.cost_final);
+  bool reference_flies = false;
+  for (long k = 0; k < s.n_control && !reference_flies; ++k) reference_flies = s.InFlight(s.refs[k]);
+  const int restarts = std::max(sc.restarts, reference_flies ? sc.flight_restarts : 1);
+  SamplingOutcome best = SearchOnce(s, initial, workers, hooks, tc.seed, 0, restarts);
   long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
-  std::vector<double> costs = best.restart_costs;
+  std::vector<double> costs{best.cost_final};
   int chosen = 0;
   for (int r = 1; r < restarts; ++r) {
     // Each further search has its own streams: the seed mixed with the restart's index.
-    SamplingOutcome o = SearchOnce(clip, compiled, tc, t0, n_steps, control_every, hooks, belt, Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r);
+    SamplingOutcome o = SearchOnce(s, initial, workers, hooks, Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r, restarts);
     rollout_steps += o.rollout_steps;
     pruned += o.pruned_rollouts;
     costs.push_back(o.cost_final);

@@ -25,7 +25,6 @@ struct SamplingOutcome {
   double cost_final = 0;        // mean cost per scored step of the committed run
   int failed_windows = 0;       // committed windows whose best sample still fell
   std::vector<double> qpos_end, qvel_end;  // the committed final state, to check the replay
-  bool reference_flies = false;            // the reference is in flight somewhere (flight_restarts)
   // The whole searches run (control.sampling.restarts / flight_restarts), each one's cost_final,
   // and the one kept (its numbers above; rollout_steps and pruned_rollouts count them all).
   std::vector<double> restart_costs;
