@@ -153,9 +153,10 @@ control:
                              #   keeps the spread (until the sixteenth session it grew as well)
     survivors: 3             # the best samples kept as the next window's start states (SAMCON's saved
                              #   samples); the samples are shared among them, each searched on its own
-    lost_pose: 0.07          # m: a window whose best sample's pose error (the bodies' mean distance from
+    lost_pose: 0.05          # m: a window whose best sample's pose error (the bodies' mean distance from
                              #   the reference's, relative to the root) passes this is backed up as if
                              #   every sample fell, from a budget of its own; 0: only falls back up
+                             #   (0.07 until the thirtieth session: the Mixamo walk's seed 1 drifted to 0.069 m)
     max_lost_backtracks: 40  # per clip, whatever its length: the lost poses' budget
     escalate_pose: 0         # m: a window starting where the last window's pose error (lost_pose's
                              #   measure) passed this searches with escalate_samples x the samples; 0: off

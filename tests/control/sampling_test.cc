@@ -408,7 +408,8 @@ TEST(Sampling, AWindowStartingOffThePoseSearchesWithMoreSamples) {
 TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   // SFU's walk with seed 3: without the lost-pose backtrack, its knees twist from 1.4 s on and
   // the pose error reaches 0.35 m (0.189 m over the clip, measured in the thirteenth session);
-  // backing up the windows where the best sample's pose error passes 7 cm keeps it on track.
+  // backing up the windows where the best sample's pose error passes lost_pose (7 cm then, 5 cm
+  // since the thirtieth session) keeps it on track.
   // (With the feet's orientation scored, weights.foot_rotation 0.25, or every body's position,
   // weights.body 100 since the twenty-eighth session, this seed no longer loses its pose: the
   // test pins the costs that did, 0, whatever the defaults.)
@@ -424,6 +425,29 @@ TEST(Sampling, AWalkThatLostItsPoseIsFoundAgain) {
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
   EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
   EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.05);
+  EXPECT_TRUE(r.report["replay_exact"].get<bool>());
+}
+
+TEST(Sampling, AnUnseenWalkDriftingOffIsBackedUpAtFiveCentimetres) {
+  // The Mixamo walk (an edge file, never tuned on) with seed 1: its pose error stays just under
+  // 7 cm while the body drifts away, so with lost_pose 0.07 (the default until the thirtieth
+  // session) no window is backed up and the clip ends at 0.069 m; at 0.05 the drift is searched
+  // again (0.048 m in the thirtieth session).
+  CHARSIM_REQUIRE_SHARED();
+  CHARSIM_SKIP_WHEN_SANITIZED();
+  const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/edge/bvhpython_freebvh_mixamo_colon_names.bvh");
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.tracker=sampling");
+  SetConfigValue(config, "seed=1");
+  YAML::Node before = YAML::Clone(config);
+  SetConfigValue(before, "control.sampling.lost_pose=0.07");
+  const TrackResult r = Track(clip, config, Threads(2));
+  const TrackResult b = Track(clip, before, Threads(2));
+  EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
+  EXPECT_GT(r.report["lost_backtracks"].get<int>(), 0);
+  EXPECT_EQ(b.report["lost_backtracks"].get<int>(), 0);
+  EXPECT_LT(r.report["mpjpe_m"].get<double>(), 0.05);
+  EXPECT_LT(r.report["mpjpe_m"].get<double>(), b.report["mpjpe_m"].get<double>() - 0.01);
   EXPECT_TRUE(r.report["replay_exact"].get<bool>());
 }
 
