@@ -308,7 +308,10 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
   // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
   // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
   out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
-  int backtracks_left = out.backtrack_budget, lost_left = sc.max_lost_backtracks;
+  // The lost poses' budget grows the same way: CMU 01_01 spent its 40 by 10.5 s, and the sim then
+  // jumped 0.2 m short at 10.5-11 s (the clip cut to start at 9.5 s tracks that jump at 0.04 m).
+  out.lost_backtrack_budget = std::max(sc.max_lost_backtracks, static_cast<int>(std::lround(sc.lost_backtracks_per_second * s.n_control * control_dt)));
+  int backtracks_left = out.backtrack_budget, lost_left = out.lost_backtrack_budget;
   const int survivors = std::max(1, sc.survivors);
 
   struct Candidate {
@@ -544,8 +547,8 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     // a body that far off seldom finds its way back.
     const bool lost = sc.lost_pose > 0 && !all_fell && pool[ranked[0]].local > sc.lost_pose;
     // Falls and lost poses have a budget each: a clip that keeps losing its pose (a run the body
-    // cannot follow) must not spend the backtracks its falls need. The lost poses' is
-    // max_lost_backtracks whatever the clip's length, which bounds what they cost a long clip.
+    // cannot follow) must not spend the backtracks its falls need. The lost poses' grows with the
+    // clip's length as the falls' does.
     int& left = lost ? lost_left : backtracks_left;
     if ((all_fell || lost) && left > 0 && back > 0 && attempts[w] < 3) {
       if (lost) ++out.lost_backtracks;

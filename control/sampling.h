@@ -20,6 +20,7 @@ struct SamplingOutcome {
   int lost_backtracks = 0;      // of those, where the best sample lost the pose (control.sampling.lost_pose)
   int escalated_searches = 0;   // window searches with escalate_samples x the samples (escalate_pose)
   int backtrack_budget = 0;     // max_backtracks, or backtracks_per_second x the clip's length where more
+  int lost_backtrack_budget = 0;  // max_lost_backtracks, or lost_backtracks_per_second x the length where more
   long rollout_steps = 0;       // physics steps of all rollouts
   long pruned_rollouts = 0;     // rollouts stopped early: their cost had passed every elite's
   double cost_final = 0;        // mean cost per scored step of the committed run

@@ -201,6 +201,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);
+  sc.lost_backtracks_per_second = ReadDouble(sn["lost_backtracks_per_second"], f, "control.sampling.lost_backtracks_per_second");
+  if (!(sc.lost_backtracks_per_second >= 0 && sc.lost_backtracks_per_second <= 1000)) {
+    throw InputError(f, LineOf(sn["lost_backtracks_per_second"]),
+                     fmt::format("expected control.sampling.lost_backtracks_per_second in [0, 1000], got {}", sc.lost_backtracks_per_second));
+  }
   sc.escalate_pose = ReadDouble(sn["escalate_pose"], f, "control.sampling.escalate_pose");
   if (!(sc.escalate_pose >= 0 && sc.escalate_pose <= 10)) {
     throw InputError(f, LineOf(sn["escalate_pose"]), fmt::format("expected control.sampling.escalate_pose in [0, 10] m, got {}", sc.escalate_pose));
@@ -559,6 +564,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["lost_backtracks"] = sampling->lost_backtracks;
     r["escalated_searches"] = sampling->escalated_searches;
     r["backtrack_budget"] = sampling->backtrack_budget;
+    r["lost_backtrack_budget"] = sampling->lost_backtrack_budget;
     r["failed_windows"] = sampling->failed_windows;
     r["rollout_steps"] = sampling->rollout_steps;
     r["pruned_rollouts"] = sampling->pruned_rollouts;

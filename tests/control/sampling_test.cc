@@ -46,7 +46,8 @@ YAML::Node SmallSearch(uint64_t seed = 7) {
 // SmallSearch with lost poses backed up past `lost_pose` (m) on a budget of 3, falls on one of 2.
 YAML::Node LostPoseSearch(const std::string& lost_pose) {
   YAML::Node config = SmallSearch();
-  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0"}) {
+  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
+                        "control.sampling.lost_backtracks_per_second=0"}) {
     SetConfigValue(config, s);
   }
   SetConfigValue(config, "control.sampling.lost_pose=" + lost_pose);
@@ -472,6 +473,30 @@ TEST(Sampling, TheBacktrackBudgetGrowsWithTheClipsLength) {
   EXPECT_EQ(b.report["backtracks"], b.report["backtrack_budget"]);
 }
 
+TEST(Sampling, TheLostPoseBudgetGrowsWithTheClipsLength) {
+  // Every window loses the pose (lost_pose 0.1 mm) and nothing falls, so the search spends the
+  // lost poses' whole budget: max_lost_backtracks on a short clip, lost_backtracks_per_second x
+  // the clip's length where that is more; the falls' budget is left alone.
+  const model::Clip clip = ShortWalk(1.2);
+  YAML::Node config = SmallSearch();
+  for (const char* s : {"control.sampling.lost_pose=0.0001", "control.sampling.lookahead=0", "control.sampling.samples=2", "control.sampling.elites=1",
+                        "control.sampling.max_lost_backtracks=2", "control.sampling.lost_backtracks_per_second=0"}) {
+    SetConfigValue(config, s);
+  }
+  YAML::Node longer = YAML::Clone(config);
+  SetConfigValue(longer, "control.sampling.lost_backtracks_per_second=5");
+  const TrackResult a = Track(clip, config, Threads(1));
+  const TrackResult b = Track(clip, longer, Threads(1));
+  const double length = b.report["simulated_s"].get<double>();
+  EXPECT_EQ(a.report["lost_backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(a.report["lost_backtracks"].get<int>(), 2);
+  EXPECT_NEAR(b.report["lost_backtrack_budget"].get<int>(), 5 * length, 0.5) << length;
+  EXPECT_GT(b.report["lost_backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(b.report["lost_backtracks"], b.report["lost_backtrack_budget"]);
+  EXPECT_EQ(b.report["backtracks"], b.report["lost_backtracks"]);
+  EXPECT_EQ(b.report["backtrack_budget"].get<int>(), 40);
+}
+
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
   // Every joint swings smoothly, 0.5 sin(2 pi t) rad about x, in frames at 120 Hz and at 30 Hz.
   // Frames interpolate linearly, so a velocity grid finer than the frames steps at every frame
@@ -717,7 +742,7 @@ TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
   const model::Clip hover = testing::MovedStand(1.2, LoweredOffset);
   YAML::Node off = SmallSearch();
   for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
-                        "control.sampling.escalate_flight=false"}) {
+                        "control.sampling.lost_backtracks_per_second=0", "control.sampling.escalate_flight=false"}) {
     SetConfigValue(off, v);
   }
   YAML::Node on = YAML::Clone(off);
@@ -935,7 +960,8 @@ TEST(Sampling, RestartsKeepTheLowestCostSearch) {
   EXPECT_EQ(c.report["restart_costs"].size(), 1u);
   EXPECT_EQ(Bvh(walk, c), Bvh(walk, one));
   YAML::Node quick = YAML::Clone(flight);
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0"}) {
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
+                        "control.sampling.lost_backtracks_per_second=0"}) {
     SetConfigValue(quick, v);
   }
   const model::Clip jump = testing::MovedStand(0.6, JumpOffset);
@@ -950,7 +976,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.screen=0", "control.sampling.screen=1.5", "control.sampling.survivors=0",
                                 "control.sampling.survivors=7", "control.sampling.backtrack_samples=0", "control.sampling.backtrack_spread=0.5", "control.sampling.backtracks_per_second=-1",
                                 "control.sampling.lost_pose=-0.1",
-                                "control.sampling.max_lost_backtracks=-1", "control.sampling.escalate_pose=-0.01",
+                                "control.sampling.max_lost_backtracks=-1", "control.sampling.lost_backtracks_per_second=-1", "control.sampling.escalate_pose=-0.01",
                                 "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
                                 "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
