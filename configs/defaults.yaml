@@ -174,6 +174,10 @@ control:
                              #   escalate_flight; no walk measured is), this many instead, where more: the
                              #   hop's seeds 0-2 0.0595 / 0.049 / 0.054 -> 0.046 / 0.049 / 0.049 m (3: 0.051 /
                              #   0.049 / 0.051), at five times the search there (see the README); 1: one search
+    restart_pick: error      # the kept search: the lowest `error`, its committed motion's world error (the
+                             #   mpjpe's measure, restart_errors_m in the report), or `cost` (cost_final; the
+                             #   default until the thirty-first session: the run's seeds 0-2 0.062 / 0.056 /
+                             #   0.053 m with it, 0.060 / 0.052 / 0.053 with `error`)
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

@@ -86,6 +86,10 @@ struct RolloutScoring {
   // *local_error (when set).
   long local_end = 0;
   double* local_error = nullptr;
+  // Every body's world distance from the reference's (BodyError, the mpjpe's measure) summed over
+  // the scored-interval steps, scored or not, into *world_error (when set), counted in *world_count.
+  double* world_error = nullptr;
+  long* world_count = nullptr;
 };
 
 struct Search {
@@ -137,6 +141,10 @@ struct Search {
         const double frac = std::min(1.0, static_cast<double>(k - window_start + 1) / window_steps);
         for (int j = 0; j < dims; ++j) w.correction[j] = RampCorrection(prev[j], next[j], frac);
         ctl.Apply(d, ref, w.correction.data(), nullptr);
+        if (scoring.world_error && k % kGeometryEvery == 0) {
+          *scoring.world_error += BodyError(d, ref, true, false);
+          ++*scoring.world_count;
+        }
         if (score) {
           // The fall test at every step (as Track's), the cost every kGeometryEvery-th: a touch
           // shorter than the scoring interval went unseen and the committed motion fell.
@@ -292,6 +300,8 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     double cost = 0;           // its sample's cost (window and look-ahead)
     bool failed = false;       // its sample fell (committed only when nothing else was left)
     double local = 0;          // its sample's largest pose error within the window (escalate_pose)
+    double world_error = 0;    // the committed line's BodyError (world) summed up to its window's end
+    long world_count = 0;      // and its steps
     std::optional<SimState> state;
   };
   std::vector<std::vector<Node>> layers(1, std::vector<Node>(1));
@@ -581,10 +591,14 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
         nodes[c.node].state->Load(m, wk.data.get());
         bool fell_commit = false;
         wk.have_prev = false;
+        Node& nd = next[i];
+        nd.world_error = nodes[c.node].world_error;
+        nd.world_count = nodes[c.node].world_count;
         RolloutScoring scoring;
         scoring.id_law = c.id;
+        scoring.world_error = &nd.world_error;
+        scoring.world_count = &nd.world_count;
         s.Rollout(wk, k0, k0, k_commit, n_steps, nodes[c.node].knot, c.c, false, &fell_commit, &commit_steps[t], scoring);
-        Node& nd = next[i];
         nd.parent = c.node;
         nd.knot = c.c;
         nd.law = c.id ? 1 : 0;
@@ -631,6 +645,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
   out.windows = static_cast<int>(n_windows);
   const double scored_per_window = std::max(1.0, static_cast<double>(s.window_steps + s.lookahead_steps) / kGeometryEvery);
   out.cost_final = window_cost.empty() ? 0.0 : std::accumulate(window_cost.begin(), window_cost.end(), 0.0) / (window_cost.size() * scored_per_window);
+  out.world_error = layers.back()[0].world_count > 0 ? layers.back()[0].world_error / layers.back()[0].world_count : 0.0;
   const SimState& last = *layers.back()[0].state;
   out.qpos_end.assign(last.v.begin(), last.v.begin() + m->nq);
   out.qvel_end.assign(last.v.begin() + m->nq, last.v.begin() + m->nq + m->nv);
@@ -711,16 +726,19 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   const int restarts = std::max(sc.restarts, reference_flies ? sc.flight_restarts : 1);
   SamplingOutcome best = SearchOnce(s, initial, workers, hooks, tc.seed, 0, restarts);
   long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
-  std::vector<double> costs{best.cost_final};
+  std::vector<double> costs{best.cost_final}, errors{best.world_error};
   int chosen = 0;
+  // The measure a search is picked by: its cost, or its committed motion's world error.
+  auto score = [&](const SamplingOutcome& o) { return sc.restart_pick_error ? o.world_error : o.cost_final; };
   for (int r = 1; r < restarts; ++r) {
     // Each further search has its own streams: the seed mixed with the restart's index.
     SamplingOutcome o = SearchOnce(s, initial, workers, hooks, Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r, restarts);
     rollout_steps += o.rollout_steps;
     pruned += o.pruned_rollouts;
     costs.push_back(o.cost_final);
-    // The fewest windows committed with a fall, then the lowest cost (the first on a tie).
-    if (o.failed_windows < best.failed_windows || (o.failed_windows == best.failed_windows && o.cost_final < best.cost_final)) {
+    errors.push_back(o.world_error);
+    // The fewest windows committed with a fall, then the lowest error or cost (the first on a tie).
+    if (o.failed_windows < best.failed_windows || (o.failed_windows == best.failed_windows && score(o) < score(best))) {
       best = std::move(o);
       chosen = r;
     }
@@ -728,6 +746,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   best.rollout_steps = rollout_steps;
   best.pruned_rollouts = pruned;
   best.restart_costs = std::move(costs);
+  best.restart_errors = std::move(errors);
   best.restart_chosen = chosen;
   return best;
 }

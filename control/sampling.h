@@ -29,6 +29,8 @@ struct SamplingOutcome {
   // The whole searches run (control.sampling.restarts / flight_restarts), each one's cost_final,
   // and the one kept (its numbers above; rollout_steps and pruned_rollouts count them all).
   std::vector<double> restart_costs;
+  std::vector<double> restart_errors;  // each one's world_error
+  double world_error = 0;  // the committed motion's bodies' mean world distance from the reference's (m)
   int restart_chosen = 0;
 };
 

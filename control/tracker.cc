@@ -214,6 +214,13 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.escalate_samples = whole("escalate_samples", 1, 8);
   sc.restarts = whole("restarts", 1, 100);
   sc.flight_restarts = whole("flight_restarts", 1, 100);
+  {
+    const std::string pick = ReadString(sn["restart_pick"], f, "control.sampling.restart_pick");
+    if (pick != "cost" && pick != "error") {
+      throw InputError(f, LineOf(sn["restart_pick"]), fmt::format("expected control.sampling.restart_pick cost or error, got '{}'", pick));
+    }
+    sc.restart_pick_error = pick == "error";
+  }
   sc.contact_stance = read_stance(sn["contact_stance"], "control.sampling.contact_stance");
   if (sc.survivors > sc.samples) throw InputError(f, LineOf(sn["survivors"]), "expected control.sampling.survivors <= samples");
   for (const auto& kv : sn["sigma"]) {
@@ -570,6 +577,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["pruned_rollouts"] = sampling->pruned_rollouts;
     r["cost_final"] = sampling->cost_final;
     r["restart_costs"] = sampling->restart_costs;
+    r["restart_errors_m"] = sampling->restart_errors;
     r["restart_chosen"] = sampling->restart_chosen;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);

@@ -123,10 +123,13 @@ struct SamplingConfig {
   // more: a jump's, a hop's, a run's) searches with escalate_samples times the samples too.
   bool escalate_flight = true;
   int escalate_samples = 2;
-  // Whole searches per clip, each with its own random streams, the lowest-cost one kept (a search's
+  // Whole searches per clip, each with its own random streams, the best one kept (a search's
   // outcome moves by 10-20 % between seeds); flight_restarts where the reference is ever in flight
   // (a jump, a hop, a run), where more.
   int restarts = 1, flight_restarts = 5;
+  // Picks the kept search by its committed motion's world error (the mpjpe's measure; `restart_pick:
+  // error`, the default since the thirty-first session) or by its cost_final (`cost`).
+  bool restart_pick_error = true;
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)

@@ -936,6 +936,7 @@ TEST(Sampling, RestartsKeepTheLowestCostSearch) {
   const TrackResult one = Track(walk, SmallSearch(), Threads(1));
   YAML::Node three = SmallSearch();
   SetConfigValue(three, "control.sampling.restarts=3");
+  SetConfigValue(three, "control.sampling.restart_pick=cost");
   const TrackResult a = Track(walk, three, Threads(1));
   const TrackResult b = Track(walk, three, Threads(2));
   EXPECT_EQ(Bvh(walk, a), Bvh(walk, b));
@@ -967,6 +968,37 @@ TEST(Sampling, RestartsKeepTheLowestCostSearch) {
   const model::Clip jump = testing::MovedStand(0.6, JumpOffset);
   const TrackResult d = Track(jump, quick, Threads(1));
   EXPECT_EQ(d.report["restart_costs"].size(), 3u) << d.report.dump(2);
+}
+
+TEST(Sampling, RestartsCanBePickedByTheirWorldError) {
+  // restart_pick: error (the default) keeps the search whose committed motion is nearest the
+  // reference in the world (restart_errors_m, the mpjpe's measure at the scored steps), whatever
+  // its cost; cost keeps the lowest cost_final. Each
+  // search's error is that of its own committed motion: the kept one's is near the report's mpjpe.
+  const model::Clip walk = ShortWalk(0.6);
+  // Seed 1: the lowest cost is the fourth search, the lowest error the second.
+  YAML::Node by_error = SmallSearch(1);
+  SetConfigValue(by_error, "control.sampling.restarts=4");
+  YAML::Node by_cost = YAML::Clone(by_error);
+  SetConfigValue(by_cost, "control.sampling.restart_pick=cost");
+  const TrackResult a = Track(walk, by_cost, Threads(1));
+  const TrackResult b = Track(walk, by_error, Threads(2));
+  const std::vector<double> errors = b.report["restart_errors_m"].get<std::vector<double>>();
+  ASSERT_EQ(errors.size(), 4u);
+  // The searches are the same whichever is kept.
+  EXPECT_EQ(a.report["restart_errors_m"].get<std::vector<double>>(), errors);
+  EXPECT_EQ(a.report["restart_costs"], b.report["restart_costs"]);
+  ASSERT_EQ(b.report["failed_windows"].get<int>(), 0);
+  const int chosen = b.report["restart_chosen"].get<int>();
+  EXPECT_EQ(errors[chosen], *std::min_element(errors.begin(), errors.end()));
+  EXPECT_NE(chosen, a.report["restart_chosen"].get<int>());
+  for (double e : errors) EXPECT_GT(e, 0.0);
+  EXPECT_NEAR(b.report["mpjpe_m"].get<double>(), errors[chosen], 0.25 * errors[chosen]);
+  EXPECT_LT(b.report["mpjpe_m"].get<double>(), a.report["mpjpe_m"].get<double>());
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  YAML::Node bad = YAML::Clone(by_cost);
+  SetConfigValue(bad, "control.sampling.restart_pick=mpjpe");
+  EXPECT_THROW(Track(walk, bad), InputError);
 }
 
 TEST(Sampling, BadSettingsAreErrors) {
