@@ -317,10 +317,13 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
   std::vector<int> fall_attempts(n_windows, 0);
   // A long clip has more landings to get wrong: its budget grows with its length (CMU 01_01's
   // 23 s of jumps and turns complete with 125 backtracks, and fall at 10.5 s with 40).
-  out.backtrack_budget = std::max(sc.max_backtracks, static_cast<int>(std::lround(sc.backtracks_per_second * s.n_control * control_dt)));
+  auto budget = [&](int at_least, double per_second) {
+    return std::max(at_least, static_cast<int>(std::lround(per_second * s.n_control * control_dt)));
+  };
+  out.backtrack_budget = budget(sc.max_backtracks, sc.backtracks_per_second);
   // The lost poses' budget grows the same way: CMU 01_01 spent its 40 by 10.5 s, and the sim then
   // jumped 0.2 m short at 10.5-11 s (the clip cut to start at 9.5 s tracks that jump at 0.04 m).
-  out.lost_backtrack_budget = std::max(sc.max_lost_backtracks, static_cast<int>(std::lround(sc.lost_backtracks_per_second * s.n_control * control_dt)));
+  out.lost_backtrack_budget = budget(sc.max_lost_backtracks, sc.lost_backtracks_per_second);
   int backtracks_left = out.backtrack_budget, lost_left = out.lost_backtrack_budget;
   const int survivors = std::max(1, sc.survivors);
 

@@ -174,6 +174,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
     if (v != std::floor(v) || v < lo || v > hi) throw InputError(f, LineOf(sn[key]), fmt::format("expected a whole control.sampling.{} in [{}, {}], got {}", key, lo, hi, v));
     return static_cast<int>(v);
   };
+  auto in_range = [&](const char* key, double lo, double hi) {
+    const double v = ReadDouble(sn[key], f, std::string("control.sampling.") + key);
+    if (!(v >= lo && v <= hi)) throw InputError(f, LineOf(sn[key]), fmt::format("expected control.sampling.{} in [{}, {}], got {}", key, lo, hi, v));
+    return v;
+  };
   sc.window = ReadDouble(sn["window"], f, "control.sampling.window");
   positive("window", sc.window);
   sc.lookahead = ReadDouble(sn["lookahead"], f, "control.sampling.lookahead");
@@ -186,10 +191,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (!(sc.screen > 0 && sc.screen <= 1)) throw InputError(f, LineOf(sn["screen"]), fmt::format("expected control.sampling.screen in (0, 1], got {}", sc.screen));
   sc.prune = ReadBool(sn["prune"], f, "control.sampling.prune");
   sc.max_backtracks = whole("max_backtracks", 0, 1000000);
-  sc.backtracks_per_second = ReadDouble(sn["backtracks_per_second"], f, "control.sampling.backtracks_per_second");
-  if (!(sc.backtracks_per_second >= 0 && sc.backtracks_per_second <= 1000)) {
-    throw InputError(f, LineOf(sn["backtracks_per_second"]), fmt::format("expected control.sampling.backtracks_per_second in [0, 1000], got {}", sc.backtracks_per_second));
-  }
+  sc.backtracks_per_second = in_range("backtracks_per_second", 0, 1000);
   sc.backtrack_windows = whole("backtrack_windows", 1, 1000);
   sc.backtrack_farther = whole("backtrack_farther", 1, 4);
   sc.survivors = whole("survivors", 1, 1000);
@@ -201,11 +203,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.lost_pose = ReadDouble(sn["lost_pose"], f, "control.sampling.lost_pose");
   if (!(sc.lost_pose >= 0 && sc.lost_pose <= 10)) throw InputError(f, LineOf(sn["lost_pose"]), fmt::format("expected control.sampling.lost_pose in [0, 10] m, got {}", sc.lost_pose));
   sc.max_lost_backtracks = whole("max_lost_backtracks", 0, 1000000);
-  sc.lost_backtracks_per_second = ReadDouble(sn["lost_backtracks_per_second"], f, "control.sampling.lost_backtracks_per_second");
-  if (!(sc.lost_backtracks_per_second >= 0 && sc.lost_backtracks_per_second <= 1000)) {
-    throw InputError(f, LineOf(sn["lost_backtracks_per_second"]),
-                     fmt::format("expected control.sampling.lost_backtracks_per_second in [0, 1000], got {}", sc.lost_backtracks_per_second));
-  }
+  sc.lost_backtracks_per_second = in_range("lost_backtracks_per_second", 0, 1000);
   sc.escalate_pose = ReadDouble(sn["escalate_pose"], f, "control.sampling.escalate_pose");
   if (!(sc.escalate_pose >= 0 && sc.escalate_pose <= 10)) {
     throw InputError(f, LineOf(sn["escalate_pose"]), fmt::format("expected control.sampling.escalate_pose in [0, 10] m, got {}", sc.escalate_pose));

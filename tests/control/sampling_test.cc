@@ -452,49 +452,54 @@ TEST(Sampling, AnUnseenWalkDriftingOffIsBackedUpAtFiveCentimetres) {
   EXPECT_TRUE(r.report["replay_exact"].get<bool>());
 }
 
-TEST(Sampling, TheBacktrackBudgetGrowsWithTheClipsLength) {
-  // Every sample falls (a root drift limit of 1 mm), so the search spends its whole budget:
-  // max_backtracks on a short clip, backtracks_per_second x the clip's length where that is more.
+// A 1.2 s walk searched twice where `trigger` backs up every window: once with the budget
+// control.sampling.max_<kind> 2 and <kind>_per_second 0, once with <kind>_per_second 5.
+struct BudgetRuns {
+  TrackResult fixed, per_second;
+  double length = 0;  // s simulated
+};
+BudgetRuns SpendTheBudget(const std::string& trigger, const std::string& kind) {
   const model::Clip clip = ShortWalk(1.2);
   YAML::Node config = SmallSearch();
-  for (const char* s : {"fall.root_drift=0.001", "control.sampling.lookahead=0", "control.sampling.samples=2", "control.sampling.elites=1",
-                        "control.sampling.max_backtracks=2", "control.sampling.backtracks_per_second=0"}) {
+  for (const std::string& s : {trigger, std::string("control.sampling.lookahead=0"), std::string("control.sampling.samples=2"),
+                              std::string("control.sampling.elites=1"), "control.sampling.max_" + kind + "=2",
+                              "control.sampling." + kind + "_per_second=0"}) {
     SetConfigValue(config, s);
   }
   YAML::Node longer = YAML::Clone(config);
-  SetConfigValue(longer, "control.sampling.backtracks_per_second=5");
-  const TrackResult a = Track(clip, config, Threads(1));
-  const TrackResult b = Track(clip, longer, Threads(1));
-  const double length = b.report["simulated_s"].get<double>();
-  EXPECT_EQ(a.report["backtrack_budget"].get<int>(), 2);
-  EXPECT_EQ(a.report["backtracks"].get<int>(), 2);
-  EXPECT_NEAR(b.report["backtrack_budget"].get<int>(), 5 * length, 0.5) << length;
-  EXPECT_GT(b.report["backtrack_budget"].get<int>(), 2);
-  EXPECT_EQ(b.report["backtracks"], b.report["backtrack_budget"]);
+  SetConfigValue(longer, "control.sampling." + kind + "_per_second=5");
+  BudgetRuns r{Track(clip, config, Threads(1)), Track(clip, longer, Threads(1))};
+  r.length = r.per_second.report["simulated_s"].get<double>();
+  return r;
+}
+
+TEST(Sampling, TheBacktrackBudgetGrowsWithTheClipsLength) {
+  // Every sample falls (a root drift limit of 1 mm), so the search spends its whole budget:
+  // max_backtracks on a short clip, backtracks_per_second x the clip's length where that is more.
+  const BudgetRuns r = SpendTheBudget("fall.root_drift=0.001", "backtracks");
+  const auto& a = r.fixed.report;
+  const auto& b = r.per_second.report;
+  EXPECT_EQ(a["backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(a["backtracks"].get<int>(), 2);
+  EXPECT_NEAR(b["backtrack_budget"].get<int>(), 5 * r.length, 0.5) << r.length;
+  EXPECT_GT(b["backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(b["backtracks"], b["backtrack_budget"]);
 }
 
 TEST(Sampling, TheLostPoseBudgetGrowsWithTheClipsLength) {
   // Every window loses the pose (lost_pose 0.1 mm) and nothing falls, so the search spends the
   // lost poses' whole budget: max_lost_backtracks on a short clip, lost_backtracks_per_second x
   // the clip's length where that is more; the falls' budget is left alone.
-  const model::Clip clip = ShortWalk(1.2);
-  YAML::Node config = SmallSearch();
-  for (const char* s : {"control.sampling.lost_pose=0.0001", "control.sampling.lookahead=0", "control.sampling.samples=2", "control.sampling.elites=1",
-                        "control.sampling.max_lost_backtracks=2", "control.sampling.lost_backtracks_per_second=0"}) {
-    SetConfigValue(config, s);
-  }
-  YAML::Node longer = YAML::Clone(config);
-  SetConfigValue(longer, "control.sampling.lost_backtracks_per_second=5");
-  const TrackResult a = Track(clip, config, Threads(1));
-  const TrackResult b = Track(clip, longer, Threads(1));
-  const double length = b.report["simulated_s"].get<double>();
-  EXPECT_EQ(a.report["lost_backtrack_budget"].get<int>(), 2);
-  EXPECT_EQ(a.report["lost_backtracks"].get<int>(), 2);
-  EXPECT_NEAR(b.report["lost_backtrack_budget"].get<int>(), 5 * length, 0.5) << length;
-  EXPECT_GT(b.report["lost_backtrack_budget"].get<int>(), 2);
-  EXPECT_EQ(b.report["lost_backtracks"], b.report["lost_backtrack_budget"]);
-  EXPECT_EQ(b.report["backtracks"], b.report["lost_backtracks"]);
-  EXPECT_EQ(b.report["backtrack_budget"].get<int>(), 40);
+  const BudgetRuns r = SpendTheBudget("control.sampling.lost_pose=0.0001", "lost_backtracks");
+  const auto& a = r.fixed.report;
+  const auto& b = r.per_second.report;
+  EXPECT_EQ(a["lost_backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(a["lost_backtracks"].get<int>(), 2);
+  EXPECT_NEAR(b["lost_backtrack_budget"].get<int>(), 5 * r.length, 0.5) << r.length;
+  EXPECT_GT(b["lost_backtrack_budget"].get<int>(), 2);
+  EXPECT_EQ(b["lost_backtracks"], b["lost_backtrack_budget"]);
+  EXPECT_EQ(b["backtracks"], b["lost_backtracks"]);
+  EXPECT_EQ(b["backtrack_budget"].get<int>(), 40);
 }
 
 TEST(Sampling, ReferenceVelocityOfLowRateFramesIsContinuous) {
