@@ -19,6 +19,9 @@ sim:
                              #   (median of the still feet's lowest points near the lowest ones; mocap
                              #   feet hover or sink a few cm) | lowest: the lowest point any frame reaches
                              #   | auto: stance for the sampling tracker, lowest for the others
+  soles: auto                # auto: with the floor at the stance, a foot whose sole the frames hold still
+                             #   above the floor (by over 1 cm: the median, up to 10 cm) is boxed down to it
+                             #   (a marker set one foot higher, louise's right 4.7 cm) | off
   supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
                              #   platform the actor stood on); off: the floor only
   treadmill: auto            # auto: where the stance feet slide at a steady speed for 2 s or more (a

@@ -554,6 +554,13 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["foot_skate_m"] = contact_time > 0 ? skate_travel / contact_time : 0.0;
   r["ground_penetration_m"] = max_penetration;
   r["ground_shift_m"] = compiled.ground_shift();
+  {
+    nlohmann::json soles = nlohmann::json::object();
+    for (size_t s = 0; s < compiled.segments().size(); ++s) {
+      if (compiled.segments()[s].sole_drop > 0) soles[compiled.skeleton().segments()[s].name] = compiled.segments()[s].sole_drop;
+    }
+    r["sole_drops_m"] = soles;
+  }
   r["support_cells"] = compiled.num_support_cells();
   r["support_boxes"] = compiled.num_support_boxes();
   r["treadmill_s"] = belt.moving_s;

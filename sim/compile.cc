@@ -328,6 +328,9 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
     throw InputError(f, LineOf(n["floor"]), "expected sim.floor auto, stance or lowest, got '" + floor + "'");
   }
   p.floor_at_stance = floor == "stance" || (floor == "auto" && sampling);
+  const std::string soles = ReadString(n["soles"], f, "sim.soles");
+  if (soles != "auto" && soles != "off") throw InputError(f, LineOf(n["soles"]), "expected sim.soles auto or off, got '" + soles + "'");
+  p.fit_soles = soles == "auto" && p.floor_at_stance;
   const std::string damping = ReadString(n["damping"], f, "sim.damping");
   if (damping != "controller" && damping != "integrator" && damping != "auto") {
     throw InputError(f, LineOf(n["damping"]), "expected sim.damping auto, integrator or controller, got '" + damping + "'");
@@ -452,6 +455,10 @@ namespace {
 // means the support is not there, or lower). The apex of a jump is not still (it drops 5 cm
 // within 0.1 s); a raised foot held still is not the body's lowest point.
 constexpr double kStillWindow = 0.1, kStillRise = 0.015, kStillSlide = 0.03;
+// Still frames a foot's stance posture is chosen from (see Compile), at least.
+constexpr size_t kStanceMinFrames = 5;
+// Seconds a foot must stand still for its sole's hover to be measured (SoleHover), at least.
+constexpr double kSoleMinStanding = 0.2;
 constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10, kSupportMergeTolerance = 0.01;
 
 // A still window of +-`seconds` in sampled frames (at least one).
@@ -479,12 +486,15 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
   }
   ms.frames.assign(n, std::vector<GeomSample>(ms.colliding.size()));
   ms.body_low.assign(n, INFINITY);
+  ms.com.assign(n, Eigen::Vector2d::Zero());
   MjDataPtr data(mj_makeData(m));
   std::vector<double> qpos(m->nq);
   for (int i = 0; i < n; ++i) {
     c.PostureToQpos(motion.frames[static_cast<size_t>(i) * stride], i == 0 ? nullptr : qpos.data(), qpos.data());
     std::copy(qpos.begin(), qpos.end(), data->qpos);
     mj_kinematics(m, data.get());
+    mj_comPos(m, data.get());
+    ms.com[i] = Eigen::Vector2d(data->subtree_com[0], data->subtree_com[1]);
     for (size_t k = 0; k < ms.colliding.size(); ++k) {
       const int g = ms.colliding[k];
       const double* xm = data->geom_xmat + 9 * g;
@@ -518,6 +528,47 @@ bool StandsAt(const MotionSamples& ms, int i, size_t k) {
     if (std::abs(o.low - s.low) >= kStillRise || std::hypot(o.x - s.x, o.y - s.y) >= kStillSlide) return false;
   }
   return true;
+}
+
+// How far the sole of the foot on `body` hovers above the floor where the frames stand on it (m):
+// the median, over the sampled frames where the body's first colliding geom is still (StandsAt's
+// kStillRise and kStillSlide over +-kStillWindow, or the shorter windows a run's stances need, until
+// it stands for kSoleMinStanding s) below kSupportMin (higher, it stands on a support) while the
+// centre of mass is not over another foot on the floor (a foot held up), of its lowest point; frames on a moving belt (`belt_frames`, may be null) left out. NaN when the foot
+// never stands that long. Unlike StandsAt, the foot need not be the body's lowest point: a foot
+// that hovers while the other stands lower is the case it measures.
+double SoleHover(const MotionSamples& ms, const mjModel* m, int body, const std::vector<char>* belt_frames) {
+  size_t k = 0;
+  while (k < ms.colliding.size() && m->geom_bodyid[ms.colliding[k]] != body) ++k;
+  if (k == ms.colliding.size()) return NAN;
+  const int n = static_cast<int>(ms.frames.size());
+  for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
+    const int w = StillWindow(ms, window);
+    std::vector<double> heights;
+    for (int i = w; i + w < n; ++i) {
+      if (belt_frames && (*belt_frames)[static_cast<size_t>(i) * ms.stride]) continue;
+      const GeomSample& g = ms.frames[i][k];
+      if (g.low >= kSupportMin) continue;
+      bool still = true;
+      for (int j = i - w; j <= i + w && still; ++j) {
+        const GeomSample& o = ms.frames[j][k];
+        still = std::abs(o.low - g.low) < kStillRise && std::hypot(o.x - g.x, o.y - g.y) < kStillSlide;
+      }
+      // Not while the centre of mass stands over another foot that stands on the floor: the
+      // pose then balances on that foot, and this one is held up (a hop's free foot).
+      for (size_t o = 0; o < ms.colliding.size() && still; ++o) {
+        const GeomSample& s = ms.frames[i][o];
+        if (o == k || !ms.foot[o] || m->geom_bodyid[ms.colliding[o]] == body || s.low > ms.body_low[i] + kSupportTolerance) continue;
+        still = std::abs(ms.com[i].x() - s.x) > s.ex || std::abs(ms.com[i].y() - s.y) > s.ey;
+      }
+      if (still) heights.push_back(g.low);
+    }
+    if (heights.size() * ms.frame_dt < kSoleMinStanding) continue;
+    const size_t q = heights.size() / 4;
+    std::nth_element(heights.begin(), heights.begin() + q, heights.end());
+    return heights[q];
+  }
+  return NAN;
 }
 
 }  // namespace
@@ -1032,30 +1083,85 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     }
     return f;
   };
-  // Each foot's stance posture: the frame where ankle and toe tip are lowest together (the foot
-  // flat on the ground), from at most 1000 evenly spread frames; the reference posture without
-  // frames.
+  // Each foot's stance posture: of the frames where it stands still (its ankle and toe tip rise
+  // or sink less than kStillRise and slide less than kStillSlide over +-kStillWindow, or the
+  // shorter windows a run's stances need, until the feet stand in kStanceMinFrames) with its
+  // lowest point within kFloorBand of the standing feet's 5th percentile (no raised foot held
+  // still, no platform), the one where ankle and toe tip are lowest together (the foot flat on
+  // the ground); of all frames where it never stands so; from at most 1000 evenly spread frames;
+  // the reference posture without frames. Until the thirty-second session it was that frame of
+  // all frames: a toe dipping through the floor at a landing won it, and CMU 01_01's left foot was
+  // boxed flat in a pose pitched 41 degrees (standing: 7), so it stood on the box's edge with its
+  // sole 8 cm below the right foot's. (The median pitch of the standing frames was tried: the
+  // mocapbank walk's right foot stands at 23 degrees half the time and at 70 the other half.)
   std::vector<model::SkeletonPose> stance_pose(ns);
   {
-    std::vector<double> best(ns, INFINITY);
     for (int s = 0; s < ns; ++s) {
       if (c.segments_[s].role == Role::kFoot) stance_pose[s] = ref_pose;
     }
     if (has_frames) {
       const int n = motion->num_frames();
       const int stride = std::max(1, n / 1000);
+      std::vector<int> frames;
+      for (int f = 0; f < n; f += stride) frames.push_back(f);
+      const int nf = static_cast<int>(frames.size());
+      std::vector<std::vector<FootPoints>> points(ns);
       model::SkeletonPose pose;
-      for (int f = 0; f < n; f += stride) {
-        model::ForwardKinematics(skeleton, motion->frames[f], &pose);
+      for (int i = 0; i < nf; ++i) {
+        model::ForwardKinematics(skeleton, motion->frames[frames[i]], &pose);
         for (int s = 0; s < ns; ++s) {
-          if (c.segments_[s].role != Role::kFoot || !simulated[s]) continue;
-          const FootPoints p = foot_points(pose, s);
-          const double score = p.ankle.z() + p.tip.z();
-          if (score < best[s]) {
-            best[s] = score;
-            stance_pose[s] = pose;
+          if (c.segments_[s].role == Role::kFoot && simulated[s]) points[s].push_back(foot_points(pose, s));
+        }
+      }
+      auto still = [&](const std::vector<FootPoints>& p, int i, int w) {
+        if (i < w || i + w >= nf) return false;
+        for (int j = i - w; j <= i + w; ++j) {
+          for (const auto& [a, b] : {std::pair{p[j].ankle, p[i].ankle}, std::pair{p[j].tip, p[i].tip}}) {
+            if (std::abs(a.z() - b.z()) >= kStillRise || (a - b).head<2>().norm() >= kStillSlide) return false;
           }
         }
+        return true;
+      };
+      const double sampled_dt = stride * motion->frame_time;
+      // Each foot's frame of all where ankle and toe tip are lowest together; it is the stance
+      // when the foot is still there over the shortest window.
+      std::vector<int> best(ns, -1), lowest_frame(ns, 0);
+      const int shortest = std::max(1, static_cast<int>(std::lround(kStillWindow / 4 / sampled_dt)));
+      for (int s = 0; s < ns; ++s) {
+        if (points[s].empty()) continue;
+        const std::vector<FootPoints>& p = points[s];
+        for (int i = 1; i < nf; ++i) {
+          if (p[i].ankle.z() + p[i].tip.z() < p[lowest_frame[s]].ankle.z() + p[lowest_frame[s]].tip.z()) lowest_frame[s] = i;
+        }
+        if (still(p, lowest_frame[s], shortest)) best[s] = lowest_frame[s];
+      }
+      for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
+        const int w = std::max(1, static_cast<int>(std::lround(window / sampled_dt)));
+        std::vector<std::vector<int>> still_frames(ns);
+        std::vector<double> lows;
+        for (int s = 0; s < ns; ++s) {
+          for (int i = 0; i < static_cast<int>(points[s].size()); ++i) {
+            if (!still(points[s], i, w)) continue;
+            still_frames[s].push_back(i);
+            lows.push_back(points[s][i].lowest);
+          }
+        }
+        if (lows.size() < kStanceMinFrames) continue;
+        std::nth_element(lows.begin(), lows.begin() + lows.size() / 20, lows.end());
+        const double low = lows[lows.size() / 20];
+        std::vector<int> chosen(ns, -1);
+        for (int s = 0; s < ns; ++s) {
+          if (best[s] >= 0) continue;
+          for (int i : still_frames[s]) {
+            const FootPoints& p = points[s][i];
+            if (p.lowest <= low + kFloorBand && (chosen[s] < 0 || p.ankle.z() + p.tip.z() < points[s][chosen[s]].ankle.z() + points[s][chosen[s]].tip.z())) chosen[s] = i;
+          }
+          best[s] = chosen[s];
+        }
+        break;
+      }
+      for (int s = 0; s < ns; ++s) {
+        if (!points[s].empty()) model::ForwardKinematics(skeleton, motion->frames[frames[best[s] >= 0 ? best[s] : lowest_frame[s]]], &stance_pose[s]);
       }
     }
   }
@@ -1208,102 +1314,105 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     c.segments_[s].shape = geoms[s].empty() ? "" : geoms[s][0].type;
   }
 
-  // MJCF text.
-  std::string x;
-  x.reserve(1 << 16);
-  fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
-  const char* solver = physics.solver == "cg" ? "CG" : physics.solver == "pgs" ? "PGS" : "Newton";
-  fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" solver=\"{}\" iterations=\"{}\" tolerance=\"{:.9g}\" gravity=\"0 0 {:.9g}\"/>\n",
-                 physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", solver, physics.iterations, physics.tolerance, physics.gravity);
-  fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 300 + 6 * ns, 100 + 2 * ns);
-  fmt::format_to(std::back_inserter(x),
-                 "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"
-                 "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",
-                 character.friction);
-  x += "  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>\n";
-  x += "  <worldbody>\n    <light directional=\"true\" pos=\"0 0 5\" dir=\"0 0 -1\"/>\n";
-  if (physics.ground) {
-    fmt::format_to(std::back_inserter(x),
-                   "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.5 0.55 0.6 1\"/>\n",
-                   character.friction);
-  }
-  std::string actuators;
   auto joint_name = [&](int j, int k) {
     const JointDofs& d = c.joints_[j];
     const std::string& n = skeleton.joints()[j].name;
     if (d.type == DofType::kHinge3) return n + "_" + static_cast<char>('x' + model::AxesOf(d.order)[k]);
     return n;
   };
-  // Depth-first body tree from the simulated root.
-  struct Item {
-    int segment;
-    int depth;
-    bool close;
-  };
-  std::vector<Item> todo = {{c.sim_root_, 2, false}};
-  while (!todo.empty()) {
-    const Item it = todo.back();
-    todo.pop_back();
-    const std::string ind(static_cast<size_t>(it.depth) * 2, ' ');
-    if (it.close) {
-      x += ind + "</body>\n";
-      continue;
+  // MJCF text (written again when the soles are fitted, below).
+  auto write_mjcf = [&]() {
+    std::string x;
+    x.reserve(1 << 16);
+    fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
+    const char* solver = physics.solver == "cg" ? "CG" : physics.solver == "pgs" ? "PGS" : "Newton";
+    fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" solver=\"{}\" iterations=\"{}\" tolerance=\"{:.9g}\" gravity=\"0 0 {:.9g}\"/>\n",
+                   physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", solver, physics.iterations, physics.tolerance, physics.gravity);
+    fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 300 + 6 * ns, 100 + 2 * ns);
+    fmt::format_to(std::back_inserter(x),
+                   "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"
+                   "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",
+                   character.friction);
+    x += "  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>\n";
+    x += "  <worldbody>\n    <light directional=\"true\" pos=\"0 0 5\" dir=\"0 0 -1\"/>\n";
+    if (physics.ground) {
+      fmt::format_to(std::back_inserter(x),
+                     "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.5 0.55 0.6 1\"/>\n",
+                     character.friction);
     }
-    const int s = it.segment;
-    const model::Segment& seg = skeleton.segments()[s];
-    const Eigen::Vector3d pos = s == c.sim_root_ ? Eigen::Vector3d::Zero() : local(skeleton.joints()[s - 1].parent_attachment);
-    const bool welded = s != c.sim_root_ && c.joints_[s - 1].type == DofType::kFixed && c.joints_[s - 1].welded.coeffs() != Eigen::Quaterniond::Identity().coeffs();
-    if (welded) {
-      const Eigen::Quaterniond q = (c.q_WF_ * c.joints_[s - 1].welded * c.q_WF_.conjugate()).normalized();
-      fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\" quat=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos), Q4(q));
-    } else {
-      fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos));
-    }
-    if (s == c.sim_root_) {
-      x += ind + "  <freejoint name=\"root\"/>\n";
-    } else {
-      const int j = s - 1;
-      const JointDofs& d = c.joints_[j];
-      for (int k = 0; k < d.count; ++k) {
-        const std::string jn = XmlEscape(joint_name(j, k));
-        if (d.type == DofType::kBall) {
-          if (k == 0) {
-            fmt::format_to(std::back_inserter(x), "{}  <joint name=\"{}\" type=\"ball\" range=\"0 {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn,
-                           std::min(kPi, std::max(std::abs(d.lower[0]), std::abs(d.upper[0]))), d.damping, d.armature);
-          }
-          const Eigen::Vector3d gear = Eigen::Vector3d::Unit(k);
-          fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}_{}\" joint=\"{}\" gear=\"{} 0 0 0\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, k, jn,
-                         V3(gear), -d.strength[k], d.strength[k]);
-          continue;
-        }
-        const Eigen::Vector3d axis = d.type == DofType::kHinge ? Eigen::Vector3d(c.R_WF_ * d.axis_file)
-                                                               : Eigen::Vector3d(c.R_WF_.col(model::AxesOf(d.order)[k]));
-        fmt::format_to(std::back_inserter(x),
-                       "{}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\" range=\"{:.17g} {:.17g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn, V3(axis),
-                       d.lower[k], d.upper[k], d.damping, d.armature);
-        fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}\" joint=\"{}\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, jn, -d.strength[k], d.strength[k]);
+    std::string actuators;
+    // Depth-first body tree from the simulated root.
+    struct Item {
+      int segment;
+      int depth;
+      bool close;
+    };
+    std::vector<Item> todo = {{c.sim_root_, 2, false}};
+    while (!todo.empty()) {
+      const Item it = todo.back();
+      todo.pop_back();
+      const std::string ind(static_cast<size_t>(it.depth) * 2, ' ');
+      if (it.close) {
+        x += ind + "</body>\n";
+        continue;
       }
-    }
-    const double gm = mass[s] / std::max<size_t>(1, geoms[s].size());
-    for (const Geom& g : geoms[s]) {
-      const std::string contact = g.contact ? "" : " contype=\"0\" conaffinity=\"0\"";
-      if (g.type == "capsule") {
-        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"capsule\" fromto=\"{} {}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.from), V3(g.to), g.radius, gm, contact);
-      } else if (g.type == "sphere") {
-        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"sphere\" pos=\"{}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), g.radius, gm, contact);
+      const int s = it.segment;
+      const model::Segment& seg = skeleton.segments()[s];
+      const Eigen::Vector3d pos = s == c.sim_root_ ? Eigen::Vector3d::Zero() : local(skeleton.joints()[s - 1].parent_attachment);
+      const bool welded = s != c.sim_root_ && c.joints_[s - 1].type == DofType::kFixed && c.joints_[s - 1].welded.coeffs() != Eigen::Quaterniond::Identity().coeffs();
+      if (welded) {
+        const Eigen::Quaterniond q = (c.q_WF_ * c.joints_[s - 1].welded * c.q_WF_.conjugate()).normalized();
+        fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\" quat=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos), Q4(q));
       } else {
-        fmt::format_to(std::back_inserter(x), "{}  <geom type=\"box\" pos=\"{}\" quat=\"{}\" size=\"{}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), Q4(g.quat), V3(g.half), gm, contact);
+        fmt::format_to(std::back_inserter(x), "{}<body name=\"{}\" pos=\"{}\">\n", ind, XmlEscape(seg.name), V3(pos));
+      }
+      if (s == c.sim_root_) {
+        x += ind + "  <freejoint name=\"root\"/>\n";
+      } else {
+        const int j = s - 1;
+        const JointDofs& d = c.joints_[j];
+        for (int k = 0; k < d.count; ++k) {
+          const std::string jn = XmlEscape(joint_name(j, k));
+          if (d.type == DofType::kBall) {
+            if (k == 0) {
+              fmt::format_to(std::back_inserter(x), "{}  <joint name=\"{}\" type=\"ball\" range=\"0 {:.9g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn,
+                             std::min(kPi, std::max(std::abs(d.lower[0]), std::abs(d.upper[0]))), d.damping, d.armature);
+            }
+            const Eigen::Vector3d gear = Eigen::Vector3d::Unit(k);
+            fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}_{}\" joint=\"{}\" gear=\"{} 0 0 0\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, k, jn,
+                           V3(gear), -d.strength[k], d.strength[k]);
+            continue;
+          }
+          const Eigen::Vector3d axis = d.type == DofType::kHinge ? Eigen::Vector3d(c.R_WF_ * d.axis_file)
+                                                                 : Eigen::Vector3d(c.R_WF_.col(model::AxesOf(d.order)[k]));
+          fmt::format_to(std::back_inserter(x),
+                         "{}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\" range=\"{:.17g} {:.17g}\" damping=\"{:.9g}\" armature=\"{:.9g}\"/>\n", ind, jn, V3(axis),
+                         d.lower[k], d.upper[k], d.damping, d.armature);
+          fmt::format_to(std::back_inserter(actuators), "    <motor name=\"{}\" joint=\"{}\" ctrlrange=\"{:.9g} {:.9g}\"/>\n", jn, jn, -d.strength[k], d.strength[k]);
+        }
+      }
+      const double gm = mass[s] / std::max<size_t>(1, geoms[s].size());
+      for (const Geom& g : geoms[s]) {
+        const std::string contact = g.contact ? "" : " contype=\"0\" conaffinity=\"0\"";
+        if (g.type == "capsule") {
+          fmt::format_to(std::back_inserter(x), "{}  <geom type=\"capsule\" fromto=\"{} {}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.from), V3(g.to), g.radius, gm, contact);
+        } else if (g.type == "sphere") {
+          fmt::format_to(std::back_inserter(x), "{}  <geom type=\"sphere\" pos=\"{}\" size=\"{:.9g}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), g.radius, gm, contact);
+        } else {
+          fmt::format_to(std::back_inserter(x), "{}  <geom type=\"box\" pos=\"{}\" quat=\"{}\" size=\"{}\" mass=\"{:.9g}\"{}/>\n", ind, V3(g.pos), Q4(g.quat), V3(g.half), gm, contact);
+        }
+      }
+      todo.push_back({s, it.depth, true});
+      for (auto cj = seg.child_joints.rbegin(); cj != seg.child_joints.rend(); ++cj) {
+        todo.push_back({skeleton.joint(*cj).child.value(), it.depth + 1, false});
       }
     }
-    todo.push_back({s, it.depth, true});
-    for (auto cj = seg.child_joints.rbegin(); cj != seg.child_joints.rend(); ++cj) {
-      todo.push_back({skeleton.joint(*cj).child.value(), it.depth + 1, false});
-    }
-  }
-  x += "  </worldbody>\n";
-  if (!actuators.empty()) x += "  <actuator>\n" + actuators + "  </actuator>\n";
-  x += "</mujoco>\n";
-  c.mjcf_ = x;
+    x += "  </worldbody>\n";
+    if (!actuators.empty()) x += "  <actuator>\n" + actuators + "  </actuator>\n";
+    x += "</mujoco>\n";
+    return x;
+  };
+  c.mjcf_ = write_mjcf();
 
   // Load through an in-memory VFS.
   auto load = [&](const std::string& xml) {
@@ -1333,8 +1442,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       std::fill(loaded->dof_damping, loaded->dof_damping + loaded->nv, 0.0);
     }
   };
-  load(x);
-  const mjModel* m = c.model_.get();
+  load(c.mjcf_);
+  const mjModel* m = c.model_.get();  // (a new one when the soles are fitted)
   // Addresses.
   for (int s = 0; s < ns; ++s) c.segments_[s].body = simulated[s] ? mj_name2id(m, mjOBJ_BODY, skeleton.segments()[s].name.c_str()) : -1;
   for (int j = 0; j < nj; ++j) {
@@ -1383,6 +1492,32 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       if (!std::isfinite(floor)) continue;
       c.ground_shift_ -= floor;
       break;
+    }
+  }
+
+  // Soles (sim.soles): where the frames hold a foot still above the floor, its sole is lowered
+  // to the floor by the median height it hovers at (SoleHover), when that passes kSoleTolerance,
+  // and the model is written and loaded again (the same bodies, joints and actuators). louise's
+  // right foot stands 4.7 cm above its left while both stand still for 4.5 s: the simulated body
+  // stood on one leg where the reference stands on two.
+  if (physics.fit_soles && has_frames && std::isfinite(lowest)) {
+    const MotionSamples ms = SampleMotion(c, *motion);
+    bool fitted = false;
+    for (int s = 0; s < ns; ++s) {
+      if (c.segments_[s].role != Role::kFoot || c.segments_[s].body < 0 || geoms[s].empty() || geoms[s][0].type != "box") continue;
+      const double hover = SoleHover(ms, m, c.segments_[s].body, belt_frames);
+      if (!(hover > kSoleTolerance)) continue;
+      const double drop = std::min(hover, kSoleMaxDrop);
+      Geom& g = geoms[s][0];
+      g.half.z() += drop / 2;
+      g.pos -= g.quat * Eigen::Vector3d(0, 0, drop / 2);
+      c.segments_[s].sole_drop = drop;
+      fitted = true;
+    }
+    if (fitted) {
+      c.mjcf_ = write_mjcf();
+      load(c.mjcf_);
+      m = c.model_.get();
     }
   }
 
@@ -1437,6 +1572,9 @@ std::string Summary(const CompiledModel& c) {
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
                  c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
                  c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");
+  for (size_t s = 0; s < c.segments().size(); ++s) {
+    if (c.segments()[s].sole_drop > 0) fmt::format_to(std::back_inserter(out), "sole of {} lowered {:.4f} m to the floor it stands on\n", c.skeleton().segments()[s].name, c.segments()[s].sole_drop);
+  }
   return out;
 }
 

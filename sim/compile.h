@@ -57,6 +57,11 @@ struct PhysicsOptions {
   // (the body stands on its own feet), lowest for the others (their root may be held at the
   // reference's, and feet the reference sinks into the floor cannot follow it).
   bool floor_at_stance = true;
+  // Each foot's sole reaches the floor where the frames stand on it (sim.soles): with the floor at
+  // the stance, a foot whose sole the frames hold still above it by more than kSoleTolerance (a
+  // marker set one foot higher than the other, a foot boxed from a pose unlike its stance) is
+  // boxed that much deeper (see Compile); sim.soles auto: with floor_at_stance; off: never.
+  bool fit_soles = true;
   // Where joint damping acts (sim.damping): true: inside the controller's stable PD step (the
   // compiled model's dof_damping is zeroed after loading and kept in controller_damping());
   // false (default): MuJoCo's Euler integrator, implicitly, at the price of a second
@@ -105,6 +110,7 @@ struct SegmentInfo {
   int body = -1;         // MuJoCo body id, -1 when the segment is not simulated (a static root)
   double mass = 0.0;     // kg
   std::string shape;     // capsule, box, sphere
+  double sole_drop = 0.0;  // m a foot's sole was lowered to reach the floor (PhysicsOptions::fit_soles)
 };
 
 // The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
@@ -206,6 +212,9 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
 // their 5th percentile (a platform stood on later, a foot sunk for a moment, do not move it).
 // NaN when they cover less than kFloorMinStanding of the clip.
 inline constexpr double kFloorBand = 0.03, kFloorMinStanding = 0.1;
+// A still foot's sole hovering above the floor by more than this (m, the median over the frames
+// where it stands) is lowered to it (PhysicsOptions::fit_soles); by at most kSoleMaxDrop.
+inline constexpr double kSoleTolerance = 0.01, kSoleMaxDrop = 0.10;
 double FloorFromStances(std::vector<double> heights, int frames);
 
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after

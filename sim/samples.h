@@ -4,6 +4,8 @@
 
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "model/motion.h"
 #include "sim/compile.h"
 
@@ -17,6 +19,7 @@ struct MotionSamples {
   std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
   std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
   std::vector<double> body_low;                 // per sampled frame: the body's lowest point
+  std::vector<Eigen::Vector2d> com;             // per sampled frame: the centre of mass, horizontal
   int stride = 1;                               // motion frames between sampled frames
   double frame_dt = 0;                          // s between sampled frames
   int still_window = 1;                         // compile.cc's still window, in sampled frames

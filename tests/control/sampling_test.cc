@@ -673,6 +673,9 @@ TrackConfig FootPlacementInTheAir(const std::string& balance) {
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "sim.ground=false");
   SetConfigValue(config, "character.still_joints=actuated");  // a held posture's hips still move
+  // The walk's single-support posture held still on the ground for 0.2 s at a time holds its swing
+  // foot still a few centimetres up: sim.soles would take it for a hovering stance foot.
+  SetConfigValue(config, "sim.soles=off");
   SetConfigValue(config, "control.balance." + balance);
   return ReadTrackConfig(config);
 }

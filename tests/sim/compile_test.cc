@@ -817,6 +817,27 @@ TEST(Compile, MalformedCharacterConfigsAreReported) {
 }
 
 // The standing posture for `seconds` at 60 Hz, moved by `world_offset(t)` (metres, world axes).
+// `skeleton` rebuilt from its nodes, each first passed to `edit` with its segment index.
+model::Skeleton EditedSkeleton(const model::Skeleton& skeleton, const std::function<void(int, model::RawSkeleton::Node*)>& edit) {
+  model::RawSkeleton raw;
+  for (int s = 0; s < skeleton.num_segments(); ++s) {
+    model::RawSkeleton::Node n;
+    n.name = skeleton.segments()[s].name;
+    n.parent = skeleton.parent_of(model::SegmentIndex(s)).value();
+    n.offset = s == 0 ? skeleton.root_offset() : skeleton.joints()[s - 1].parent_attachment;
+    if (s > 0) {
+      const model::Joint& j = skeleton.joints()[s - 1];
+      n.dof = j.dof;
+      n.axis = j.axis;
+      n.euler_order = j.euler_order;
+    }
+    n.end_sites = skeleton.segments()[s].end_sites;
+    edit(s, &n);
+    raw.nodes.push_back(n);
+  }
+  return model::Skeleton::Build(raw);
+}
+
 model::Clip MovedStand(double seconds, const std::function<Eigen::Vector3d(double)>& world_offset) {
   model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
@@ -963,6 +984,101 @@ TEST(Compile, TheFloorIsWhereARunnersFeetStand) {
   EXPECT_NEAR(stance.ground_shift(), low.ground_shift() - 0.04, 2e-3);
   EXPECT_EQ(stance.num_support_cells(), 0);  // the flights' apexes are no platform
 }
+
+// The lowest point of each foot's colliding geoms at `p`, by side (left first).
+std::pair<double, double> FeetLows(const CompiledModel& c, const model::Posture& p) {
+  MjDataPtr d(mj_makeData(c.model()));
+  c.PostureToQpos(p, nullptr, d->qpos);
+  mj_kinematics(c.model(), d.get());
+  double low[2] = {INFINITY, INFINITY};
+  for (int g = 0; g < c.model()->ngeom; ++g) {
+    for (const SegmentInfo& seg : c.segments()) {
+      if (seg.body == c.model()->geom_bodyid[g] && seg.body > 0 && seg.role == Role::kFoot && c.model()->geom_contype[g]) {
+        low[seg.side > 0 ? 0 : 1] = std::min(low[seg.side > 0 ? 0 : 1], GeomLowestPoint(c.model(), d.get(), g));
+      }
+    }
+  }
+  return {low[0], low[1]};
+}
+
+// The half sizes of each foot's box, by side (left first).
+std::pair<Eigen::Vector3d, Eigen::Vector3d> FootBoxes(const CompiledModel& c) {
+  Eigen::Vector3d half[2] = {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()};
+  for (int g = 0; g < c.model()->ngeom; ++g) {
+    for (const SegmentInfo& seg : c.segments()) {
+      if (seg.body == c.model()->geom_bodyid[g] && seg.body > 0 && seg.role == Role::kFoot && c.model()->geom_type[g] == mjGEOM_BOX) {
+        half[seg.side > 0 ? 0 : 1] = Eigen::Map<const Eigen::Vector3d>(c.model()->geom_size + 3 * g);
+      }
+    }
+  }
+  return {half[0], half[1]};
+}
+
+TEST(Compile, AFootIsBoxedInAPoseItStandsStillIn) {
+  // Standing for 2 s, but for 3 frames (50 ms) the body drops 10 cm with the left foot pitched
+  // 40 degrees toe down (a landing's toe dipping through the floor): the lowest ankle and toe
+  // over all frames, but never still. Both feet are boxed flat from the standing frames, alike,
+  // and both soles stand on the floor.
+  model::Clip clip = MovedStand(2.0, [](double t) { return Eigen::Vector3d(0, 0, t > 1.0 && t < 1.04 ? -0.1 : 0.0); });
+  const model::JointIndex ankle = clip.skeleton.FindJoint("LeftFoot");
+  ASSERT_TRUE(ankle.is_valid());
+  for (int k = 60; k < 63; ++k) clip.motion.frames[k].joint_rotations[ankle.value()] = Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()));
+  PhysicsOptions at_stance = DefaultPhysics();
+  at_stance.floor_at_stance = true;
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion);
+  const auto [left, right] = FootBoxes(c);
+  EXPECT_TRUE(NearVector(left, right, 1e-6)) << left.transpose() << " / " << right.transpose();
+  const auto [left_low, right_low] = FeetLows(c, clip.motion.frames[30]);
+  EXPECT_NEAR(left_low, 0.0, 1e-3);
+  EXPECT_NEAR(right_low, 0.0, 1e-3);
+  for (const SegmentInfo& seg : c.segments()) EXPECT_EQ(seg.sole_drop, 0.0);
+}
+
+TEST(Compile, AFootThatHoversWhereItStandsGetsItsSoleLowered) {
+  // The right shin 4 cm short: standing, the right sole hovers 4 cm above the left (a marker set
+  // one foot higher). sim.soles auto: its sole is lowered 4 cm to the floor, the left one is
+  // kept; off: it hovers.
+  const model::Clip stand = MovedStand(2.0, [](double) { return Eigen::Vector3d::Zero(); });
+  const model::Skeleton skeleton = EditedSkeleton(stand.skeleton, [](int, model::RawSkeleton::Node* n) {
+    if (n->name == "RightFoot") n->offset.y() += 0.04;
+  });
+  PhysicsOptions fit = DefaultPhysics();
+  fit.floor_at_stance = true;
+  fit.fit_soles = true;
+  const CompiledModel c = Compile(skeleton, stand.units, DefaultCharacter(), fit, &stand.motion);
+  const auto [left_low, right_low] = FeetLows(c, stand.motion.frames[30]);
+  EXPECT_NEAR(left_low, 0.0, 1e-3);
+  EXPECT_NEAR(right_low, 0.0, 1e-3);
+  for (const SegmentInfo& seg : c.segments()) {
+    if (seg.role == Role::kFoot) EXPECT_NEAR(seg.sole_drop, seg.side < 0 ? 0.04 : 0.0, 1e-3) << seg.side;
+  }
+  EXPECT_NE(Summary(c).find("sole of RightFoot lowered 0.0400 m"), std::string::npos) << Summary(c);
+  PhysicsOptions keep = fit;
+  keep.fit_soles = false;
+  const CompiledModel k = Compile(skeleton, stand.units, DefaultCharacter(), keep, &stand.motion);
+  const auto [kept_left, kept_right] = FeetLows(k, stand.motion.frames[30]);
+  EXPECT_NEAR(kept_left, 0.0, 1e-3);
+  EXPECT_NEAR(kept_right, 0.04, 1e-3);
+  // Leaning 5.4 degrees to the left about the left sole, the centre of mass over the left foot:
+  // the pose balances on it, the right foot is held up, and no sole is lowered.
+  model::Motion leaning = stand.motion;
+  const Eigen::Vector3d pivot(0.09, 0.0, 0.0);  // under the left ankle (file axes: x left, y up)
+  const Eigen::Quaterniond lean(Eigen::AngleAxisd(-std::atan(0.09 / 0.95), Eigen::Vector3d::UnitZ()));
+  for (model::Posture& p : leaning.frames) {
+    p.root_position = pivot + lean * (p.root_position - pivot);
+    p.root_orientation = lean * p.root_orientation;
+  }
+  const CompiledModel leant = Compile(skeleton, stand.units, DefaultCharacter(), fit, &leaning);
+  for (const SegmentInfo& seg : leant.segments()) EXPECT_EQ(seg.sole_drop, 0.0) << seg.side;
+  // sim.soles is read with the floor: auto fits them with the floor at the stance, off never.
+  EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).fit_soles);
+  EXPECT_FALSE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", false).fit_soles);
+  YAML::Node off = YAML::Clone(DefaultConfig()["sim"]);
+  off["soles"] = "off";
+  EXPECT_FALSE(ReadPhysicsOptions(off, "config", true).fit_soles);
+  off["soles"] = "yes";
+  EXPECT_THROW(ReadPhysicsOptions(off, "config", true), InputError);
+}
 }  // namespace
 }  // namespace charsim::sim
 
@@ -973,22 +1089,9 @@ namespace {
 // and must equal the name-based ones.
 TEST(Compile, UnknownNamesFallBackToGeometry) {
   const model::Clip named = model::ReadMotionFile("configs/motions/walk.yaml");
-  model::RawSkeleton raw;
-  for (int s = 0; s < named.skeleton.num_segments(); ++s) {
-    model::RawSkeleton::Node n;
-    n.name = fmt::format("b{}", s);  // ("b" + std::to_string(s) trips GCC 12's false -Wrestrict)
-    n.parent = named.skeleton.parent_of(model::SegmentIndex(s)).value();
-    n.offset = s == 0 ? named.skeleton.root_offset() : named.skeleton.joints()[s - 1].parent_attachment;
-    if (s > 0) {
-      const model::Joint& j = named.skeleton.joints()[s - 1];
-      n.dof = j.dof;
-      n.axis = j.axis;
-      n.euler_order = j.euler_order;
-    }
-    n.end_sites = named.skeleton.segments()[s].end_sites;
-    raw.nodes.push_back(n);
-  }
-  const model::Skeleton anonymous = model::Skeleton::Build(raw);
+  const model::Skeleton anonymous = EditedSkeleton(named.skeleton, [](int s, model::RawSkeleton::Node* n) {
+    n->name = fmt::format("b{}", s);  // ("b" + std::to_string(s) trips GCC 12's false -Wrestrict)
+  });
   const CharacterConfig ch = DefaultCharacter();
   const CompiledModel a = Compile(named.skeleton, named.units, ch, DefaultPhysics(), &named.motion);
   const CompiledModel b = Compile(anonymous, named.units, ch, DefaultPhysics(), &named.motion);
