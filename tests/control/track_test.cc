@@ -79,9 +79,12 @@ TEST(Track, ReportHasEveryDocumentedKey) {
   for (const char* k : {"frames", "duration_s", "success", "fell", "fall_time_s", "mpjpe_m", "mpjpe_local_m", "root_pos_error_m",
                         "max_torque_ratio", "assist_impulse_Ns", "foot_skate_m", "ground_penetration_m", "wall_s", "realtime_factor",
                         "sim_steps", "config", "config_hash", "seed", "charsim_version", "mujoco_version", "support_cells",
-                        "treadmill_s", "treadmill_speed_m_s", "translation_scale", "segment_errors_m"}) {
+                        "treadmill_s", "treadmill_speed_m_s", "translation_scale", "segment_errors_m", "sole_drops_m"}) {
     EXPECT_TRUE(r.report.contains(k)) << k;
   }
+  // The standing keyframes' feet stand level: no sole is lowered (an object of segment -> m).
+  EXPECT_TRUE(r.report["sole_drops_m"].is_object());
+  EXPECT_TRUE(r.report["sole_drops_m"].empty());
   EXPECT_EQ(r.report["mujoco_version"], "2.2.2");
   // 3 s at the default (auto) 1/1200 s step of the stable PD tracker.
   EXPECT_EQ(r.report["sim_steps"].get<long>(), 3600);
