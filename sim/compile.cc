@@ -531,12 +531,14 @@ bool StandsAt(const MotionSamples& ms, int i, size_t k) {
 }
 
 // How far the sole of the foot on `body` hovers above the floor where the frames stand on it (m):
-// the median, over the sampled frames where the body's first colliding geom is still (StandsAt's
-// kStillRise and kStillSlide over +-kStillWindow, or the shorter windows a run's stances need, until
-// it stands for kSoleMinStanding s) below kSupportMin (higher, it stands on a support) while the
-// centre of mass is not over another foot on the floor (a foot held up), of its lowest point; frames on a moving belt (`belt_frames`, may be null) left out. NaN when the foot
-// never stands that long. Unlike StandsAt, the foot need not be the body's lowest point: a foot
-// that hovers while the other stands lower is the case it measures.
+// the first quartile (a foot held raised and still for a while does not count) of its lowest
+// point over the sampled frames where the body's first colliding geom is still (StandsAt's
+// kStillRise and kStillSlide over +-kStillWindow, or the shorter windows a run's stances need,
+// until it stands for kSoleMinStanding s) below kSupportMin (higher, it stands on a support) and
+// the centre of mass is not over another foot on the floor (a foot held up); frames on a moving
+// belt (`belt_frames`, may be null) left out. NaN when the foot never stands that long. Unlike
+// StandsAt, the foot need not be the body's lowest point: a foot that hovers while the other
+// stands lower is the case it measures.
 double SoleHover(const MotionSamples& ms, const mjModel* m, int body, const std::vector<char>* belt_frames) {
   size_t k = 0;
   while (k < ms.colliding.size() && m->geom_bodyid[ms.colliding[k]] != body) ++k;
@@ -1083,13 +1085,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     }
     return f;
   };
-  // Each foot's stance posture: of the frames where it stands still (its ankle and toe tip rise
-  // or sink less than kStillRise and slide less than kStillSlide over +-kStillWindow, or the
-  // shorter windows a run's stances need, until the feet stand in kStanceMinFrames) with its
-  // lowest point within kFloorBand of the standing feet's 5th percentile (no raised foot held
-  // still, no platform), the one where ankle and toe tip are lowest together (the foot flat on
-  // the ground); of all frames where it never stands so; from at most 1000 evenly spread frames;
-  // the reference posture without frames. Until the thirty-second session it was that frame of
+  // Each foot's stance posture: the frame where ankle and toe tip are lowest together (the foot
+  // flat on the ground) when the foot is still there (its ankle and toe tip rise or sink less
+  // than kStillRise and slide less than kStillSlide over +-kStillWindow / 4); else that frame of
+  // the frames where it stands still (over +-kStillWindow, or the shorter windows a run's stances
+  // need, until the feet stand in kStanceMinFrames) with its lowest point within kFloorBand of
+  // the standing feet's 5th percentile (no raised foot held still, no platform); else that frame
+  // of all frames; from at most 1000 evenly spread frames; the reference posture without frames. Until the thirty-second session it was that frame of
   // all frames: a toe dipping through the floor at a landing won it, and CMU 01_01's left foot was
   // boxed flat in a pose pitched 41 degrees (standing: 7), so it stood on the box's edge with its
   // sole 8 cm below the right foot's. (The median pitch of the standing frames was tried: the
