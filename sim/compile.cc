@@ -518,11 +518,11 @@ namespace {
 
 // Whether foot geom k stands at sampled frame i: still over +-still_window (see kStillWindow)
 // and within kSupportTolerance of the body's lowest point.
-bool StandsAt(const MotionSamples& ms, int i, size_t k) {
-  const int w = ms.still_window;
-  if (!ms.foot[k] || i < w || i + w >= static_cast<int>(ms.frames.size())) return false;
+// Whether geom k is still at sampled frame i over +-w sampled frames: its lowest point rises or
+// sinks less than kStillRise and its centre slides less than kStillSlide.
+bool StillAt(const MotionSamples& ms, int i, size_t k, int w) {
+  if (i < w || i + w >= static_cast<int>(ms.frames.size())) return false;
   const GeomSample& s = ms.frames[i][k];
-  if (s.low > ms.body_low[i] + kSupportTolerance) return false;
   for (int j = i - w; j <= i + w; ++j) {
     const GeomSample& o = ms.frames[j][k];
     if (std::abs(o.low - s.low) >= kStillRise || std::hypot(o.x - s.x, o.y - s.y) >= kStillSlide) return false;
@@ -530,9 +530,14 @@ bool StandsAt(const MotionSamples& ms, int i, size_t k) {
   return true;
 }
 
+bool StandsAt(const MotionSamples& ms, int i, size_t k) {
+  return ms.foot[k] && i >= 0 && i < static_cast<int>(ms.frames.size()) && ms.frames[i][k].low <= ms.body_low[i] + kSupportTolerance &&
+         StillAt(ms, i, k, ms.still_window);
+}
+
 // How far the sole of the foot on `body` hovers above the floor where the frames stand on it (m):
 // the first quartile (a foot held raised and still for a while does not count) of its lowest
-// point over the sampled frames where the body's first colliding geom is still (StandsAt's
+// point over the sampled frames where the body's first colliding geom is still (StillAt's
 // kStillRise and kStillSlide over +-kStillWindow, or the shorter windows a run's stances need,
 // until it stands for kSoleMinStanding s) below kSupportMin (higher, it stands on a support) and
 // the centre of mass is not over another foot on the floor (a foot held up); frames on a moving
@@ -551,11 +556,7 @@ double SoleHover(const MotionSamples& ms, const mjModel* m, int body, const std:
       if (belt_frames && (*belt_frames)[static_cast<size_t>(i) * ms.stride]) continue;
       const GeomSample& g = ms.frames[i][k];
       if (g.low >= kSupportMin) continue;
-      bool still = true;
-      for (int j = i - w; j <= i + w && still; ++j) {
-        const GeomSample& o = ms.frames[j][k];
-        still = std::abs(o.low - g.low) < kStillRise && std::hypot(o.x - g.x, o.y - g.y) < kStillSlide;
-      }
+      bool still = StillAt(ms, i, k, w);
       // Not while the centre of mass stands over another foot that stands on the floor: the
       // pose then balances on that foot, and this one is held up (a hop's free foot).
       for (size_t o = 0; o < ms.colliding.size() && still; ++o) {

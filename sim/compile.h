@@ -212,8 +212,8 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
 // their 5th percentile (a platform stood on later, a foot sunk for a moment, do not move it).
 // NaN when they cover less than kFloorMinStanding of the clip.
 inline constexpr double kFloorBand = 0.03, kFloorMinStanding = 0.1;
-// A still foot's sole hovering above the floor by more than this (m, the median over the frames
-// where it stands) is lowered to it (PhysicsOptions::fit_soles); by at most kSoleMaxDrop.
+// A still foot's sole hovering above the floor by more than this (m, the first quartile over the
+// frames where it stands) is lowered to it (PhysicsOptions::fit_soles); by at most kSoleMaxDrop.
 inline constexpr double kSoleTolerance = 0.01, kSoleMaxDrop = 0.10;
 double FloorFromStances(std::vector<double> heights, int frames);
 

@@ -1050,7 +1050,9 @@ TEST(Compile, AFootThatHoversWhereItStandsGetsItsSoleLowered) {
   EXPECT_NEAR(left_low, 0.0, 1e-3);
   EXPECT_NEAR(right_low, 0.0, 1e-3);
   for (const SegmentInfo& seg : c.segments()) {
-    if (seg.role == Role::kFoot) EXPECT_NEAR(seg.sole_drop, seg.side < 0 ? 0.04 : 0.0, 1e-3) << seg.side;
+    if (seg.role == Role::kFoot) {
+      EXPECT_NEAR(seg.sole_drop, seg.side < 0 ? 0.04 : 0.0, 1e-3) << seg.side;
+    }
   }
   EXPECT_NE(Summary(c).find("sole of RightFoot lowered 0.0400 m"), std::string::npos) << Summary(c);
   PhysicsOptions keep = fit;
