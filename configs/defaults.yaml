@@ -13,6 +13,8 @@ sim:
   iterations: 30             # constraint solver iterations
   solver: newton             # newton | cg | pgs: MuJoCo's constraint solver
   tolerance: 1.0e-8          # the solver stops early below this relative improvement
+  cone: pyramidal            # pyramidal | elliptic: MuJoCo's friction cone (elliptic: sliding and twisting
+                             #   friction share the normal force as an ellipse, not a pyramid's sum)
   gravity: -9.81             # m/s², along the world's up axis
   ground: true               # add a ground plane at height 0
   floor: auto                # where the frames' floor is (height 0): stance: the height the feet stand at
@@ -217,6 +219,11 @@ character:
   strength_scale: 1.0        # scales every joint's strength
   density: 1000              # kg/m³, for segments whose role has no mass fraction
   friction: 1.0              # ground and body sliding friction
+  torsional_friction: 0.0    # m: twisting friction, a contact's resistance to spinning about its normal per
+                             #   newton of normal force (MuJoCo condim 4; a sole's patch of a few cm): a
+                             #   stance foot the body turns over holds its heading; 0: none (condim 3).
+                             #   0.02: the Mixamo walk's turn 0.042 -> 0.037 m (mean of seeds 0-4), the
+                             #   run 0.054 -> 0.069 m: off by default (see the README)
   unit: ""                   # file length unit (m, cm, mm, inch, cmu); "": detect
   up: ""                     # file up axis (x, y, z); "": detect
   translation_scale: auto    # factor for the root's translation channels: auto: where the root moves in

@@ -59,6 +59,9 @@ struct CharacterConfig {
   double strength_scale = 1.0;
   double density = 1000.0;      // kg/m³
   double friction = 1.0;
+  // m: the contacts' twisting friction, MuJoCo's torsional coefficient (condim 4: a contact resists
+  // a spin about its normal up to this x its normal force, as a sole's patch does); 0: condim 3.
+  double torsional_friction = 0.0;
   std::string unit;             // "" = detect
   std::string up;               // "" = detect
   // Factor for the root's translation (model::BvhReadOptions::translation_scale); nullopt: auto.

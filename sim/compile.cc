@@ -312,6 +312,10 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   if (p.solver != "newton" && p.solver != "cg" && p.solver != "pgs") {
     throw InputError(f, LineOf(n["solver"]), "expected sim.solver newton, cg or pgs, got '" + p.solver + "'");
   }
+  p.cone = ReadString(n["cone"], f, "sim.cone");
+  if (p.cone != "pyramidal" && p.cone != "elliptic") {
+    throw InputError(f, LineOf(n["cone"]), "expected sim.cone pyramidal or elliptic, got '" + p.cone + "'");
+  }
   p.tolerance = ReadDouble(n["tolerance"], f, "sim.tolerance");
   if (!(p.tolerance >= 0 && p.tolerance < 1)) throw InputError(f, LineOf(n["tolerance"]), fmt::format("expected sim.tolerance in [0, 1), got {}", p.tolerance));
   p.gravity = ReadDouble(n["gravity"], f, "sim.gravity");
@@ -681,7 +685,15 @@ namespace {
 // box-box collisions and their contact points (louise's assisted run was 3x slower), on one
 // merged box it has one. Greedy, in cell order: the same MJCF every time. Appends the boxes' MJCF
 // to *xml and returns their count.
-int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, double friction, std::string* xml) {
+// A contact geom's condim and friction attributes: sliding friction, and twisting friction where
+// character.torsional_friction is set (condim 4; else condim 3, MuJoCo's default torsion unused).
+std::string ContactAttributes(const CharacterConfig& character) {
+  const bool twist = character.torsional_friction > 0;
+  return fmt::format("condim=\"{}\" friction=\"{:.9g} {:.9g} 0.0001\"", twist ? 4 : 3, character.friction,
+                     twist ? character.torsional_friction : 0.005);
+}
+
+int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, const std::string& contact, std::string* xml) {
   std::map<std::pair<int64_t, int64_t>, double> cells;
   for (const auto& [key, top] : *supports) cells.emplace(SupportCellOfKey(key), top);
   std::set<std::pair<int64_t, int64_t>> taken;
@@ -712,9 +724,9 @@ int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, double fric
     }
     fmt::format_to(std::back_inserter(*xml),
                    "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
-                   "friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.45 0.5 0.55 1\"/>\n",
+                   "{} rgba=\"0.45 0.5 0.55 1\"/>\n",
                    x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, 0.5 * top, 0.5 * (x1 - x0 + 1) * kSupportCell,
-                   0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, friction);
+                   0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, contact);
     ++boxes;
   }
   return boxes;
@@ -1329,19 +1341,20 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     x.reserve(1 << 16);
     fmt::format_to(std::back_inserter(x), "<mujoco model=\"charsim\">\n  <compiler angle=\"radian\" inertiafromgeom=\"true\"/>\n");
     const char* solver = physics.solver == "cg" ? "CG" : physics.solver == "pgs" ? "PGS" : "Newton";
-    fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" solver=\"{}\" iterations=\"{}\" tolerance=\"{:.9g}\" gravity=\"0 0 {:.9g}\"/>\n",
-                   physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", solver, physics.iterations, physics.tolerance, physics.gravity);
+    fmt::format_to(std::back_inserter(x), "  <option timestep=\"{:.17g}\" integrator=\"{}\" solver=\"{}\" iterations=\"{}\" tolerance=\"{:.9g}\" gravity=\"0 0 {:.9g}\"{}/>\n",
+                   physics.timestep, physics.integrator == "euler" ? "Euler" : "implicit", solver, physics.iterations, physics.tolerance, physics.gravity,
+                   physics.cone == "elliptic" ? " cone=\"elliptic\"" : "");
     fmt::format_to(std::back_inserter(x), "  <size njmax=\"{}\" nconmax=\"{}\"/>\n", 300 + 6 * ns, 100 + 2 * ns);
     fmt::format_to(std::back_inserter(x),
-                   "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" condim=\"3\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.8 0.6 0.4 1\"/>\n"
+                   "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" {} rgba=\"0.8 0.6 0.4 1\"/>\n"
                    "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",
-                   character.friction);
+                   ContactAttributes(character));
     x += "  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>\n";
     x += "  <worldbody>\n    <light directional=\"true\" pos=\"0 0 5\" dir=\"0 0 -1\"/>\n";
     if (physics.ground) {
       fmt::format_to(std::back_inserter(x),
-                     "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" friction=\"{:.9g} 0.005 0.0001\" rgba=\"0.5 0.55 0.6 1\"/>\n",
-                     character.friction);
+                     "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" {} rgba=\"0.5 0.55 0.6 1\"/>\n",
+                     ContactAttributes(character));
     }
     std::string actuators;
     // Depth-first body tree from the simulated root.
@@ -1531,7 +1544,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     c.supports_ = InferSupports(c, *motion, belt_frames);
     if (!c.supports_.empty()) {
       std::string boxes;
-      c.support_boxes_ = MergeSupportBoxes(&c.supports_, character.friction, &boxes);
+      c.support_boxes_ = MergeSupportBoxes(&c.supports_, ContactAttributes(character), &boxes);
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, boxes);
       load(c.mjcf_);

@@ -40,6 +40,7 @@ struct PhysicsOptions {
   std::string integrator = "euler";
   int iterations = 30;
   std::string solver = "newton";  // newton | cg | pgs (MuJoCo's constraint solvers)
+  std::string cone = "pyramidal";  // pyramidal | elliptic: MuJoCo's friction cone
   double tolerance = 1e-8;         // solver's early-termination tolerance (MuJoCo's default)
   double gravity = -9.81;  // m/s² along world Z
   bool ground = true;

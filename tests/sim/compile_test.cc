@@ -899,6 +899,48 @@ TEST(Compile, SupportsGoWhereTheMotionStandsStillAboveTheFloor) {
   EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), off, &clip.motion).num_support_cells(), 0);
 }
 
+TEST(Compile, ContactsResistTwistingAsConfigured) {
+  // character.torsional_friction: every contact geom (the ground, the bodies, a support) gets
+  // condim 4 and the coefficient, so a stance foot the body turns over holds its heading; 0 gives
+  // condim 3, MuJoCo's contacts without twist.
+  const model::Clip clip = MovedStand(2.0, [](double t) { return t < 1.0 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.6, 0, 0.2); });
+  for (const double twist : {0.02, 0.035, 0.0}) {
+    const CompiledModel c =
+        Compile(clip.skeleton, clip.units, DefaultCharacter(fmt::format("torsional_friction: {}", twist)), DefaultPhysics(), &clip.motion);
+    const mjModel* m = c.model();
+    ASSERT_GE(c.num_support_boxes(), 1);
+    int ground = 0, supports = 0, bodies = 0;
+    for (int g = 0; g < m->ngeom; ++g) {
+      const char* name = mj_id2name(m, mjOBJ_GEOM, g);
+      const std::string n = name ? name : "";
+      EXPECT_EQ(m->geom_condim[g], twist > 0 ? 4 : 3) << n;
+      EXPECT_DOUBLE_EQ(m->geom_friction[3 * g], 1.0) << n;
+      if (twist > 0) {
+        EXPECT_DOUBLE_EQ(m->geom_friction[3 * g + 1], twist) << n;
+      }
+      ground += n == "ground";
+      supports += n.rfind("support_", 0) == 0;
+      bodies += m->geom_bodyid[g] > 0;
+    }
+    EXPECT_EQ(ground, 1);
+    EXPECT_EQ(supports, c.num_support_boxes());
+    EXPECT_GT(bodies, 10);
+  }
+  EXPECT_THROW(DefaultCharacter("torsional_friction: -0.01"), InputError);
+}
+
+TEST(Compile, TheFrictionConeIsAnOption) {
+  // sim.cone: MuJoCo's pyramidal cone by default, elliptic where asked; anything else is an error.
+  const model::Clip clip = MovedStand(1.0, [](double) { return Eigen::Vector3d::Zero(); });
+  EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion).model()->opt.cone, mjCONE_PYRAMIDAL);
+  YAML::Node sim = YAML::Clone(DefaultConfig()["sim"]);
+  sim["cone"] = "elliptic";
+  const PhysicsOptions elliptic = ReadPhysicsOptions(sim, "config", true);
+  EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), elliptic, &clip.motion).model()->opt.cone, mjCONE_ELLIPTIC);
+  sim["cone"] = "round";
+  EXPECT_THROW(ReadPhysicsOptions(sim, "config", true), InputError);
+}
+
 TEST(Compile, NoSupportsUnderJumpsOrTheFloor) {
   // A vertical jump of 0.4 m flight (apex 0.2 m up): the apex is not still, so no support. Nor
   // under a motion that stays on the floor.
