@@ -680,11 +680,6 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
 
 namespace {
 
-// Cells of about the same height (within kSupportMergeTolerance) merge into rectangles, one box
-// each at the lowest of their tops, the cells' heights lowered to it: a foot on 9 cell boxes had 9
-// box-box collisions and their contact points (louise's assisted run was 3x slower), on one
-// merged box it has one. Greedy, in cell order: the same MJCF every time. Appends the boxes' MJCF
-// to *xml and returns their count.
 // A contact geom's condim and friction attributes: sliding friction, and twisting friction where
 // character.torsional_friction is set (condim 4; else condim 3, MuJoCo's default torsion unused).
 std::string ContactAttributes(const CharacterConfig& character) {
@@ -693,6 +688,11 @@ std::string ContactAttributes(const CharacterConfig& character) {
                      twist ? character.torsional_friction : 0.005);
 }
 
+// Cells of about the same height (within kSupportMergeTolerance) merge into rectangles, one box
+// each at the lowest of their tops, the cells' heights lowered to it: a foot on 9 cell boxes had 9
+// box-box collisions and their contact points (louise's assisted run was 3x slower), on one
+// merged box it has one. Greedy, in cell order: the same MJCF every time. Appends the boxes' MJCF
+// to *xml (each with the `contact` attributes) and returns their count.
 int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, const std::string& contact, std::string* xml) {
   std::map<std::pair<int64_t, int64_t>, double> cells;
   for (const auto& [key, top] : *supports) cells.emplace(SupportCellOfKey(key), top);
