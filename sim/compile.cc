@@ -1104,10 +1104,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // the frames where it stands still (over +-kStillWindow, or the shorter windows a run's stances
   // need, until the feet stand in kStanceMinFrames) with its lowest point within kFloorBand of
   // the standing feet's 5th percentile (no raised foot held still, no platform); else that frame
-  // of all frames; from at most 1000 evenly spread frames; the reference posture without frames. Until the thirty-second session it was that frame of
-  // all frames: a toe dipping through the floor at a landing won it, and CMU 01_01's left foot was
-  // boxed flat in a pose pitched 41 degrees (standing: 7), so it stood on the box's edge with its
-  // sole 8 cm below the right foot's. (The median pitch of the standing frames was tried: the
+  // of all frames; from at most 1000 evenly spread frames; the reference posture without frames.
+  // Until the thirty-second session it was that frame of all frames: a toe dipping through the
+  // floor at a landing won it, and CMU 01_01's left foot was boxed flat in a pose pitched 41
+  // degrees (standing: 7), so it stood on the box's edge with its sole 8 cm below the right foot's. (The median pitch of the standing frames was tried: the
   // mocapbank walk's right foot stands at 23 degrees half the time and at 70 the other half.)
   std::vector<model::SkeletonPose> stance_pose(ns);
   {
@@ -1335,6 +1335,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     if (d.type == DofType::kHinge3) return n + "_" + static_cast<char>('x' + model::AxesOf(d.order)[k]);
     return n;
   };
+  // Every contact geom's condim and friction (the ground, the bodies' default, the supports).
+  const std::string contact_attributes = ContactAttributes(character);
   // MJCF text (written again when the soles are fitted, below).
   auto write_mjcf = [&]() {
     std::string x;
@@ -1348,13 +1350,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     fmt::format_to(std::back_inserter(x),
                    "  <default>\n    <joint limited=\"true\"/>\n    <geom contype=\"1\" conaffinity=\"0\" {} rgba=\"0.8 0.6 0.4 1\"/>\n"
                    "    <motor ctrllimited=\"true\" gear=\"1\"/>\n  </default>\n",
-                   ContactAttributes(character));
+                   contact_attributes);
     x += "  <visual><global offwidth=\"1280\" offheight=\"720\"/></visual>\n";
     x += "  <worldbody>\n    <light directional=\"true\" pos=\"0 0 5\" dir=\"0 0 -1\"/>\n";
     if (physics.ground) {
       fmt::format_to(std::back_inserter(x),
                      "    <geom name=\"ground\" type=\"plane\" size=\"100 100 0.1\" contype=\"1\" conaffinity=\"1\" {} rgba=\"0.5 0.55 0.6 1\"/>\n",
-                     ContactAttributes(character));
+                     contact_attributes);
     }
     std::string actuators;
     // Depth-first body tree from the simulated root.
@@ -1544,7 +1546,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     c.supports_ = InferSupports(c, *motion, belt_frames);
     if (!c.supports_.empty()) {
       std::string boxes;
-      c.support_boxes_ = MergeSupportBoxes(&c.supports_, ContactAttributes(character), &boxes);
+      c.support_boxes_ = MergeSupportBoxes(&c.supports_, contact_attributes, &boxes);
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, boxes);
       load(c.mjcf_);
