@@ -26,6 +26,8 @@ sim:
                              #   (a marker set one foot higher, louise's right 4.7 cm) | off
   supports: auto             # auto: add boxes where the motion stands still above the floor (a step, a
                              #   platform the actor stood on); off: the floor only
+  handholds: auto            # auto: add a slab where a hand stays put for 0.5 s or more while the body
+                             #   moves on it (a rail, a console leant on); off: none
   treadmill: auto            # auto: where the stance feet slide at a steady speed for 2 s or more (a
                              #   treadmill), track in the belt's frame (the root moved by the belt's
                              #   travel) and write the output back on the belt; off: the frames as they are

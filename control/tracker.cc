@@ -563,6 +563,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   }
   r["support_cells"] = compiled.num_support_cells();
   r["support_boxes"] = compiled.num_support_boxes();
+  r["handhold_boxes"] = compiled.num_handhold_boxes();
   r["treadmill_s"] = belt.moving_s;
   r["treadmill_speed_m_s"] = belt.speed_m_s;
   r["treadmill_inertia_m_s2"] = frame_accel_max;

@@ -323,6 +323,9 @@ PhysicsOptions ReadPhysicsOptions(const YAML::Node& n, const std::string& f, boo
   const std::string supports = ReadString(n["supports"], f, "sim.supports");
   if (supports != "auto" && supports != "off") throw InputError(f, LineOf(n["supports"]), "expected sim.supports auto or off, got '" + supports + "'");
   p.supports = supports == "auto";
+  const std::string handholds = ReadString(n["handholds"], f, "sim.handholds");
+  if (handholds != "auto" && handholds != "off") throw InputError(f, LineOf(n["handholds"]), "expected sim.handholds auto or off, got '" + handholds + "'");
+  p.handholds = handholds == "auto";
   const std::string treadmill = ReadString(n["treadmill"], f, "sim.treadmill");
   if (treadmill != "auto" && treadmill != "off") throw InputError(f, LineOf(n["treadmill"]), "expected sim.treadmill auto or off, got '" + treadmill + "'");
   p.treadmill = treadmill == "auto";
@@ -464,6 +467,12 @@ constexpr size_t kStanceMinFrames = 5;
 // Seconds a foot must stand still for its sole's hover to be measured (SoleHover), at least.
 constexpr double kSoleMinStanding = 0.2;
 constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 0.10, kSupportMergeTolerance = 0.01;
+// Handholds (InferHandholds): a hand's centre stays within kHoldSlide (m) sideways and kHoldRise
+// up or down for kHoldMinSeconds or more while the centre of mass moves kHoldBodyMove (m) or
+// more; a geom sinking more than kHoldSink (m) into the slab in some frame rules its cell out.
+constexpr double kHoldSlide = 0.05, kHoldRise = 0.03, kHoldMinSeconds = 0.5, kHoldBodyMove = 0.08, kHoldSink = 0.005;
+// A hand held lower than this (m) above the floor rests on the floor (mocap hands hover, as feet do).
+constexpr double kHoldMinHeight = 0.3;
 
 // A still window of +-`seconds` in sampled frames (at least one).
 int StillWindow(const MotionSamples& ms, double seconds) { return std::max(1, static_cast<int>(std::lround(seconds / ms.frame_dt))); }
@@ -487,6 +496,9 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
       foot |= seg.body == m->geom_bodyid[g] && (seg.role == Role::kFoot || seg.role == Role::kToe);
     }
     ms.foot.push_back(foot);
+    bool hand = false;
+    for (const SegmentInfo& seg : c.segments()) hand |= seg.body == m->geom_bodyid[g] && seg.role == Role::kHand;
+    ms.hand.push_back(hand);
   }
   ms.frames.assign(n, std::vector<GeomSample>(ms.colliding.size()));
   ms.body_low.assign(n, INFINITY);
@@ -511,7 +523,7 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
         ex = std::abs(xm[0]) * sz[0] + std::abs(xm[1]) * sz[1] + std::abs(xm[2]) * sz[2];
         ey = std::abs(xm[3]) * sz[0] + std::abs(xm[4]) * sz[1] + std::abs(xm[5]) * sz[2];
       }
-      ms.frames[i][k] = {GeomLowestPoint(m, data.get(), g), data->geom_xpos[3 * g], data->geom_xpos[3 * g + 1], ex, ey};
+      ms.frames[i][k] = {GeomLowestPoint(m, data.get(), g), data->geom_xpos[3 * g], data->geom_xpos[3 * g + 1], ex, ey, data->geom_xpos[3 * g + 2]};
       ms.body_low[i] = std::min(ms.body_low[i], ms.frames[i][k].low);
     }
   }
@@ -678,6 +690,74 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   return out;
 }
 
+std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
+  const int n = static_cast<int>(ms.frames.size());
+  const int min_frames = std::max(2, static_cast<int>(std::lround(kHoldMinSeconds / ms.frame_dt)));
+  auto cell_range = [](const GeomSample& s) {
+    return std::array<int64_t, 4>{SupportCellIndex(s.x - s.ex), SupportCellIndex(s.x + s.ex), SupportCellIndex(s.y - s.ey), SupportCellIndex(s.y + s.ey)};
+  };
+  // The holds: per hand geom, runs of frames over which its centre stays within kHoldSlide
+  // sideways and kHoldRise up or down of where the run began (a gripping hand's wrist turns), for
+  // kHoldMinSeconds or more, kHoldMinHeight or more above the floor, while the centre of mass
+  // moves kHoldBodyMove or more: the hand stays put in the world while the body moves on it.
+  // Each covers the cells under the hand, at the lowest point the hand reaches.
+  std::unordered_map<int64_t, double> held;
+  for (size_t k = 0; k < ms.colliding.size(); ++k) {
+    if (!ms.hand[k]) continue;
+    for (int i = 0; i < n;) {
+      const GeomSample& a = ms.frames[i][k];
+      int j = i + 1;
+      double low = a.low, moved = 0;
+      for (; j < n; ++j) {
+        const GeomSample& b = ms.frames[j][k];
+        if (std::hypot(b.x - a.x, b.y - a.y) > kHoldSlide || std::abs(b.z - a.z) > kHoldRise) break;
+        low = std::min(low, b.low);
+        moved = std::max(moved, (ms.com[j] - ms.com[i]).norm());
+      }
+      if (j - i < min_frames || moved < kHoldBodyMove || low < kHoldMinHeight) {
+        ++i;
+        continue;
+      }
+      for (int f = i; f < j; ++f) {
+        const auto r = cell_range(ms.frames[f][k]);
+        for (int64_t ix = r[0]; ix <= r[1]; ++ix) {
+          for (int64_t iy = r[2]; iy <= r[3]; ++iy) {
+            auto [it, fresh] = held.emplace(SupportKey(ix, iy), low);
+            if (!fresh) it->second = std::min(it->second, low);
+          }
+        }
+      }
+      i = j;
+    }
+  }
+  // A cell any colliding geom sinks into (more than kHoldSink below its top, above its bottom) in
+  // any frame has no handhold: something passes through where the hold would be.
+  std::unordered_map<int64_t, double> out;
+  for (const auto& [key, top] : held) {
+    const auto [cx, cy] = SupportCellOfKey(key);
+    bool clear = true;
+    for (int i = 0; i < n && clear; ++i) {
+      for (const GeomSample& s : ms.frames[i]) {
+        const auto r = cell_range(s);
+        if (cx < r[0] || cx > r[1] || cy < r[2] || cy > r[3]) continue;
+        const double high = 2 * s.z - s.low;
+        if (s.low < top - kHoldSink && high > top - kHandholdThickness) {
+          clear = false;
+          break;
+        }
+      }
+    }
+    if (clear) out.emplace(key, top);
+  }
+  return out;
+}
+
+double CompiledModel::HandholdHeight(double x, double y) const {
+  if (handholds_.empty()) return NAN;
+  const auto it = handholds_.find(SupportKey(SupportCellIndex(x), SupportCellIndex(y)));
+  return it == handholds_.end() ? NAN : it->second;
+}
+
 namespace {
 
 // A contact geom's condim and friction attributes: sliding friction, and twisting friction where
@@ -693,7 +773,8 @@ std::string ContactAttributes(const CharacterConfig& character) {
 // box-box collisions and their contact points (louise's assisted run was 3x slower), on one
 // merged box it has one. Greedy, in cell order: the same MJCF every time. Appends the boxes' MJCF
 // to *xml (each with the `contact` attributes) and returns their count.
-int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, const std::string& contact, std::string* xml) {
+int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, const std::string& contact, std::string* xml, const char* name = "support",
+                      double thickness = 0) {
   std::map<std::pair<int64_t, int64_t>, double> cells;
   for (const auto& [key, top] : *supports) cells.emplace(SupportCellOfKey(key), top);
   std::set<std::pair<int64_t, int64_t>> taken;
@@ -722,11 +803,13 @@ int MergeSupportBoxes(std::unordered_map<int64_t, double>* supports, const std::
     for (int64_t x = x0; x <= x1; ++x) {
       for (int64_t y = y0; y <= y1; ++y) (*supports)[SupportKey(x, y)] = top;
     }
+    // A support stands on the floor; a handhold is a slab `thickness` thick.
+    const double half_z = thickness > 0 ? 0.5 * thickness : 0.5 * top;
     fmt::format_to(std::back_inserter(*xml),
-                   "    <geom name=\"support_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
+                   "    <geom name=\"{}_{}_{}\" type=\"box\" pos=\"{:.9g} {:.9g} {:.9g}\" size=\"{:.9g} {:.9g} {:.9g}\" contype=\"1\" conaffinity=\"1\" "
                    "{} rgba=\"0.45 0.5 0.55 1\"/>\n",
-                   x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, 0.5 * top, 0.5 * (x1 - x0 + 1) * kSupportCell,
-                   0.5 * (y1 - y0 + 1) * kSupportCell, 0.5 * top, contact);
+                   name, x0, y0, 0.5 * (x0 + x1 + 1) * kSupportCell, 0.5 * (y0 + y1 + 1) * kSupportCell, top - half_z, 0.5 * (x1 - x0 + 1) * kSupportCell,
+                   0.5 * (y1 - y0 + 1) * kSupportCell, half_z, contact);
     ++boxes;
   }
   return boxes;
@@ -741,7 +824,14 @@ double CompiledModel::SupportHeight(double x, double y) const {
 }
 
 double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
-  return GeomLowestPoint(model_.get(), d, g) - SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
+  const double low = GeomLowestPoint(model_.get(), d, g);
+  const double above = low - SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
+  // A hand over a handhold, not sunk through it: its height above the hold.
+  if (!handholds_.empty() && g < static_cast<int>(hand_geom_.size()) && hand_geom_[g]) {
+    const double top = HandholdHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
+    if (low >= top - kHandholdThickness) return std::min(above, low - top);
+  }
+  return above;
 }
 
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
@@ -1552,6 +1642,23 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       load(c.mjcf_);
     }
   }
+  // Handholds (sim.handholds): slabs under the places where a hand stays put while the body moves
+  // on it (see InferHandholds).
+  if (physics.ground && physics.handholds && has_frames) {
+    c.handholds_ = InferHandholds(SampleMotion(c, *motion));
+    if (!c.handholds_.empty()) {
+      std::string boxes;
+      c.handhold_boxes_ = MergeSupportBoxes(&c.handholds_, contact_attributes, &boxes, "handhold", kHandholdThickness);
+      const size_t at = c.mjcf_.rfind("  </worldbody>\n");
+      c.mjcf_.insert(at, boxes);
+      load(c.mjcf_);
+      m = c.model_.get();
+      c.hand_geom_.assign(m->ngeom, 0);
+      for (int g = 0; g < m->ngeom; ++g) {
+        for (const SegmentInfo& seg : c.segments_) c.hand_geom_[g] |= seg.body == m->geom_bodyid[g] && seg.role == Role::kHand;
+      }
+    }
+  }
   return c;
 }
 
@@ -1590,6 +1697,7 @@ std::string Summary(const CompiledModel& c) {
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
                  c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
                  c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");
+  if (c.num_handhold_boxes() > 0) fmt::format_to(std::back_inserter(out), "handholds {} slabs ({} cells)\n", c.num_handhold_boxes(), c.num_handhold_cells());
   for (size_t s = 0; s < c.segments().size(); ++s) {
     if (c.segments()[s].sole_drop > 0) fmt::format_to(std::back_inserter(out), "sole of {} lowered {:.4f} m to the floor it stands on\n", c.skeleton().segments()[s].name, c.segments()[s].sole_drop);
   }

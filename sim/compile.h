@@ -47,6 +47,9 @@ struct PhysicsOptions {
   // Supports the motion stood on above the floor (a step, a platform), inferred from the frames
   // and added as boxes (sim.supports auto); off: the floor only.
   bool supports = true;
+  // Handholds the motion leant on (a rail, a console): slabs where a hand stays put while the
+  // body moves on it, inferred from the frames (sim.handholds auto); off: none.
+  bool handholds = true;
   // A treadmill under the frames (sim.treadmill auto; see belt.h): the tracker follows the clip in
   // the belt's frame and writes its output back on the belt; off: the frames as they are.
   bool treadmill = true;
@@ -142,7 +145,13 @@ class CompiledModel {
   double SupportHeight(double x, double y) const;
   int num_support_cells() const { return static_cast<int>(supports_.size()); }
   int num_support_boxes() const { return support_boxes_; }  // cells merged into boxes of about one height
-  // Height of geom g's lowest point above the floor or the support under its centre.
+  // The inferred handholds (sim.handholds): the top height (world m) of the hold under (x, y),
+  // NaN off them; their count in boxes.
+  double HandholdHeight(double x, double y) const;
+  int num_handhold_cells() const { return static_cast<int>(handholds_.size()); }
+  int num_handhold_boxes() const { return handhold_boxes_; }
+  // Height of geom g's lowest point above the floor or the support under its centre (for a hand
+  // over a handhold, not sunk through it, above the hold).
   double GeomHeightAboveSupport(const mjData* d, int g) const;
 
   // A file-frame point (file units) to world metres, ground shift included.
@@ -177,10 +186,15 @@ class CompiledModel {
   std::vector<double> controller_damping_;
   std::unordered_map<int64_t, double> supports_;  // SupportKey(cell) -> top height
   int support_boxes_ = 0;
+  std::unordered_map<int64_t, double> handholds_;  // SupportKey(cell) -> top height
+  int handhold_boxes_ = 0;
+  std::vector<char> hand_geom_;  // per geom: of a hand (set when there are handholds)
 };
 
 // Support cells are squares of this side (m), keyed by their integer cell coordinates.
 inline constexpr double kSupportCell = 0.05;
+// A handhold's thickness (m): a slab whose top is where the hand rests.
+inline constexpr double kHandholdThickness = 0.03;
 inline int64_t SupportKey(int64_t ix, int64_t iy) { return (ix << 32) ^ (iy & 0xffffffff); }
 inline std::pair<int64_t, int64_t> SupportCellOfKey(int64_t key) { return {key >> 32, static_cast<int32_t>(key & 0xffffffff)}; }
 // The cell index of a world coordinate (m).
@@ -206,6 +220,10 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
 
 // Supports the frames stand on above the floor (sim.supports; see compile.cc): top height per
 // kSupportCell cell, for a compiled model with its ground shift. Empty when there are none.
+struct MotionSamples;
+// Handholds from sampled frames: SupportKey(cell) -> the top of a slab under a hand that stays
+// put while the body moves on it (a rail, a console the actor leant on).
+std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms);
 std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames = nullptr);
 
 // The floor under frames whose feet stand at `heights` (m; the lowest point of the still feet,

@@ -18,6 +18,7 @@
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
 #include "sim/compile.h"
+#include "sim/samples.h"
 #include "tests/test_support.h"
 
 namespace charsim::sim {
@@ -1164,6 +1165,122 @@ TEST(Compile, DampingInTheControllerLeavesTheModelUndamped) {
   }
   EXPECT_EQ(damped, m->nv - 6);  // every joint DoF, not the free root
   EXPECT_EQ(moved.mjcf(), integrated.mjcf());  // the written MJCF keeps its damping
+}
+
+// Two seconds at 100 Hz of a hand (geom 0) and a foot (geom 1) sampled: the hand's centre at
+// hand(t) with its lowest point 4 cm under it, the foot on the floor, the centre of mass at com(t).
+MotionSamples HandSamples(const std::function<Eigen::Vector3d(double)>& hand, const std::function<Eigen::Vector2d(double)>& com) {
+  MotionSamples ms;
+  ms.colliding = {0, 1};
+  ms.foot = {false, true};
+  ms.hand = {true, false};
+  ms.frame_dt = 0.01;
+  for (int i = 0; i < 200; ++i) {
+    const double t = i * ms.frame_dt;
+    const Eigen::Vector3d h = hand(t);
+    ms.frames.push_back({GeomSample{h.z() - 0.04, h.x(), h.y(), 0.04, 0.04, h.z()}, GeomSample{0.0, 0.0, 0.0, 0.1, 0.05, 0.03}});
+    ms.com.push_back(com(t));
+    ms.body_low.push_back(0.0);
+  }
+  return ms;
+}
+
+TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
+  // From 0.5 to 1.5 s the hand rests at (0.3, 0, 1.04) m, with 1 cm of jitter, while the centre of
+  // mass moves 10 cm (0.1 m/s): a slab under the hand, its top at the hand's lowest point (0.99 m: the
+  // jitter's lowest). Before and after the hand moves at 0.5 m/s.
+  auto resting = [](double t) {
+    const double jitter = 0.01 * std::sin(40 * t);
+    const double s = t < 0.5 ? t - 0.5 : t > 1.5 ? t - 1.5 : 0.0;
+    return Eigen::Vector3d(0.3 + 0.5 * s, 0.0, 1.04 + jitter);
+  };
+  auto sways = [](double t) { return Eigen::Vector2d(0.1 * t, 0.0); };
+  const auto holds = InferHandholds(HandSamples(resting, sways));
+  // The hand covers x 0.26-0.34 and y -0.04-0.04 m while it rests: cells 5-6 by -1-0, and the
+  // cells it covers as it leaves (within 5 cm of where it rested).
+  for (const int64_t ix : {5, 6}) {
+    for (const int64_t iy : {-1, 0}) {
+      const auto it = holds.find(SupportKey(ix, iy));
+      ASSERT_NE(it, holds.end()) << ix << " " << iy;
+      EXPECT_NEAR(it->second, 0.99, 1e-3);
+    }
+  }
+  for (const auto& [key, top] : holds) {
+    EXPECT_NEAR(top, 0.99, 1e-3);
+    EXPECT_LE(std::abs(SupportCellOfKey(key).second), 1);
+  }
+  // The body still (a hand held still in the air, or hanging at the side): no hold.
+  EXPECT_TRUE(InferHandholds(HandSamples(resting, [](double) { return Eigen::Vector2d::Zero(); })).empty());
+  // Near the floor (0.2 m): the floor carries it.
+  EXPECT_TRUE(InferHandholds(HandSamples([&](double t) { return Eigen::Vector3d(resting(t) - Eigen::Vector3d(0, 0, 0.84)); }, sways)).empty());
+  // Held for 0.4 s only.
+  EXPECT_TRUE(InferHandholds(HandSamples([](double t) { return Eigen::Vector3d(t < 0.6 || t > 1.0 ? t : 0.6, 0.0, 1.0); }, sways)).empty());
+  // Drifting at 0.2 m/s: never within 5 cm for 0.5 s.
+  EXPECT_TRUE(InferHandholds(HandSamples([](double t) { return Eigen::Vector3d(0.2 * t, 0.0, 1.0); }, sways)).empty());
+  // A geom passing through where the slab would be, at 1.8 s (the foot's sample moved there):
+  // that cell has no hold, the others keep theirs.
+  MotionSamples crossed = HandSamples(resting, sways);
+  crossed.frames[180][1] = GeomSample{0.98, 0.27, -0.02, 0.01, 0.01, 1.0};
+  const auto kept = InferHandholds(crossed);
+  EXPECT_EQ(kept.count(SupportKey(5, -1)), 0u);
+  EXPECT_EQ(kept.count(SupportKey(6, 0)), 1u);
+  EXPECT_EQ(kept.size() + 1, holds.size());
+  // sim.handholds: auto by default, off, nothing else.
+  EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).handholds);
+  YAML::Node off = YAML::Clone(DefaultConfig()["sim"]);
+  off["handholds"] = "off";
+  EXPECT_FALSE(ReadPhysicsOptions(off, "config", true).handholds);
+  off["handholds"] = "yes";
+  EXPECT_THROW(ReadPhysicsOptions(off, "config", true), InputError);
+}
+
+
+TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
+  // arena_louise steps up onto a treadmill at 8.0-8.8 s with her left hand on its console, 1.1 m
+  // up, her centre of mass ahead of the foot she stands on: a handhold under that hand, which
+  // rests on it (within 6 cm), while it is 1 m above the floor. No other shared clip has one.
+  CHARSIM_REQUIRE_SHARED();
+  std::vector<std::string> clips = charsim::testing::TrainClips();
+  for (const std::string& e : charsim::testing::EdgeClips()) clips.push_back(e);
+  int with = 0;
+  for (const std::string& path : clips) {
+    SCOPED_TRACE(path);
+    model::Clip clip;
+    try {
+      clip = model::ReadMotionFile(path);
+    } catch (const InputError&) {
+      continue;  // the malformed edge files
+    }
+    if (clip.motion.frames.empty()) continue;
+    const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+    if (path.find("louise") == std::string::npos) {
+      EXPECT_EQ(c.num_handhold_boxes(), 0);
+      continue;
+    }
+    ++with;
+    ASSERT_GE(c.num_handhold_boxes(), 1);
+    EXPECT_NE(c.mjcf().find("<geom name=\"handhold_"), std::string::npos);
+    EXPECT_NE(Summary(c).find("handholds "), std::string::npos);
+    const mjModel* m = c.model();
+    MjDataPtr d(mj_makeData(m));
+    c.PostureToQpos(clip.motion.frames[850], nullptr, d->qpos);
+    mj_kinematics(m, d.get());
+    bool resting = false;
+    for (const SegmentInfo& seg : c.segments()) {
+      if (seg.role != Role::kHand || seg.side <= 0) continue;
+      for (int g = 0; g < m->ngeom; ++g) {
+        if (m->geom_bodyid[g] != seg.body) continue;
+        EXPECT_GT(GeomLowestPoint(m, d.get(), g), 0.9);
+        resting |= c.GeomHeightAboveSupport(d.get(), g) < 0.06;
+      }
+    }
+    EXPECT_TRUE(resting);
+    // sim.handholds off: none.
+    PhysicsOptions off = DefaultPhysics();
+    off.handholds = false;
+    EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), off, &clip.motion).num_handhold_boxes(), 0);
+  }
+  EXPECT_EQ(with, 1);
 }
 
 }  // namespace
