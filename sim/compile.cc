@@ -491,13 +491,13 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
   for (int g = 0; g < m->ngeom; ++g) {
     if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
     ms.colliding.push_back(g);
-    bool foot = false;
+    bool foot = false, hand = false;
     for (const SegmentInfo& seg : c.segments()) {
-      foot |= seg.body == m->geom_bodyid[g] && (seg.role == Role::kFoot || seg.role == Role::kToe);
+      if (seg.body != m->geom_bodyid[g]) continue;
+      foot |= seg.role == Role::kFoot || seg.role == Role::kToe;
+      hand |= seg.role == Role::kHand;
     }
     ms.foot.push_back(foot);
-    bool hand = false;
-    for (const SegmentInfo& seg : c.segments()) hand |= seg.body == m->geom_bodyid[g] && seg.role == Role::kHand;
     ms.hand.push_back(hand);
   }
   ms.frames.assign(n, std::vector<GeomSample>(ms.colliding.size()));
@@ -618,33 +618,37 @@ std::vector<double> StandingHeights(const MotionSamples& ms, const std::vector<c
   return out;
 }
 
-}  // namespace
+// The support cells a sampled geom covers: x0, x1, y0, y1 (inclusive).
+std::array<int64_t, 4> CellRange(const GeomSample& s) {
+  return {SupportCellIndex(s.x - s.ex), SupportCellIndex(s.x + s.ex), SupportCellIndex(s.y - s.ey), SupportCellIndex(s.y + s.ey)};
+}
 
-std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames) {
-  const MotionSamples ms = SampleMotion(c, motion);
+// Calls f with the key of each cell a sampled geom covers.
+void ForEachCell(const GeomSample& s, const std::function<void(int64_t)>& f) {
+  const auto r = CellRange(s);
+  for (int64_t ix = r[0]; ix <= r[1]; ++ix) {
+    for (int64_t iy = r[2]; iy <= r[3]; ++iy) f(SupportKey(ix, iy));
+  }
+}
+
+// InferSupports on samples of a motion of `motion_frames` frames.
+std::unordered_map<int64_t, double> InferSupportsFrom(const MotionSamples& ms, size_t motion_frames, const std::vector<char>* belt_frames) {
   const int n = static_cast<int>(ms.frames.size());
   // On a belt (taken off it), the foot in ground contact stands.
   std::vector<int> belt_contact(n, -1);
-  if (belt_frames && belt_frames->size() == motion.frames.size()) {
+  if (belt_frames && belt_frames->size() == motion_frames) {
     const std::vector<int> contact = GroundContacts(ms, kBeltWindow);
     for (int i = 0; i < n; ++i) {
       if ((*belt_frames)[static_cast<size_t>(i) * ms.stride]) belt_contact[i] = contact[i];
     }
   }
   using Sample = GeomSample;
-  auto for_cells = [](const Sample& s, const std::function<void(int64_t)>& f) {
-    const int64_t x0 = SupportCellIndex(s.x - s.ex), x1 = SupportCellIndex(s.x + s.ex);
-    const int64_t y0 = SupportCellIndex(s.y - s.ey), y1 = SupportCellIndex(s.y + s.ey);
-    for (int64_t ix = x0; ix <= x1; ++ix) {
-      for (int64_t iy = y0; iy <= y1; ++iy) f(SupportKey(ix, iy));
-    }
-  };
   std::unordered_map<int64_t, double> stand;
   for (size_t k = 0; k < ms.colliding.size(); ++k) {
     for (int i = 0; i < n; ++i) {
       const Sample& s = ms.frames[i][k];
       if (s.low < kSupportMin || (belt_contact[i] != static_cast<int>(k) && !StandsAt(ms, i, k))) continue;
-      for_cells(s, [&](int64_t key) {
+      ForEachCell(s, [&](int64_t key) {
         auto [it, fresh] = stand.emplace(key, s.low);
         if (!fresh) it->second = std::min(it->second, s.low);
       });
@@ -655,7 +659,7 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   std::unordered_map<int64_t, double> reached;
   for (int i = 0; i < n; ++i) {
     for (const Sample& s : ms.frames[i]) {
-      for_cells(s, [&](int64_t key) {
+      ForEachCell(s, [&](int64_t key) {
         auto [it, fresh] = reached.emplace(key, s.low);
         if (!fresh) it->second = std::min(it->second, s.low);
       });
@@ -690,12 +694,15 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   return out;
 }
 
+}  // namespace
+
+std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames) {
+  return InferSupportsFrom(SampleMotion(c, motion), motion.frames.size(), belt_frames);
+}
+
 std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
   const int n = static_cast<int>(ms.frames.size());
   const int min_frames = std::max(2, static_cast<int>(std::lround(kHoldMinSeconds / ms.frame_dt)));
-  auto cell_range = [](const GeomSample& s) {
-    return std::array<int64_t, 4>{SupportCellIndex(s.x - s.ex), SupportCellIndex(s.x + s.ex), SupportCellIndex(s.y - s.ey), SupportCellIndex(s.y + s.ey)};
-  };
   // The holds: per hand geom, runs of frames over which its centre stays within kHoldSlide
   // sideways and kHoldRise up or down of where the run began (a gripping hand's wrist turns), for
   // kHoldMinSeconds or more, kHoldMinHeight or more above the floor, while the centre of mass
@@ -719,13 +726,10 @@ std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
         continue;
       }
       for (int f = i; f < j; ++f) {
-        const auto r = cell_range(ms.frames[f][k]);
-        for (int64_t ix = r[0]; ix <= r[1]; ++ix) {
-          for (int64_t iy = r[2]; iy <= r[3]; ++iy) {
-            auto [it, fresh] = held.emplace(SupportKey(ix, iy), low);
-            if (!fresh) it->second = std::min(it->second, low);
-          }
-        }
+        ForEachCell(ms.frames[f][k], [&](int64_t key) {
+          auto [it, fresh] = held.emplace(key, low);
+          if (!fresh) it->second = std::min(it->second, low);
+        });
       }
       i = j;
     }
@@ -738,7 +742,7 @@ std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
     bool clear = true;
     for (int i = 0; i < n && clear; ++i) {
       for (const GeomSample& s : ms.frames[i]) {
-        const auto r = cell_range(s);
+        const auto r = CellRange(s);
         if (cx < r[0] || cx > r[1] || cy < r[2] || cy > r[3]) continue;
         const double high = 2 * s.z - s.low;
         if (s.low < top - kHoldSink && high > top - kHandholdThickness) {
@@ -1632,8 +1636,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // Supports: boxes under the places where the motion stands still above the floor (see
   // InferSupports); the model is loaded again with them (world geoms: no body, joint or actuator
   // address changes).
-  if (physics.ground && physics.supports && has_frames) {
-    c.supports_ = InferSupports(c, *motion, belt_frames);
+  // Both read the same samples: the support boxes are world geoms and move no body geom.
+  const bool supports = physics.ground && physics.supports && has_frames, handholds = physics.ground && physics.handholds && has_frames;
+  const MotionSamples ms = supports || handholds ? SampleMotion(c, *motion) : MotionSamples{};
+  if (supports) {
+    c.supports_ = InferSupportsFrom(ms, motion->frames.size(), belt_frames);
     if (!c.supports_.empty()) {
       std::string boxes;
       c.support_boxes_ = MergeSupportBoxes(&c.supports_, contact_attributes, &boxes);
@@ -1644,8 +1651,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   // Handholds (sim.handholds): slabs under the places where a hand stays put while the body moves
   // on it (see InferHandholds).
-  if (physics.ground && physics.handholds && has_frames) {
-    c.handholds_ = InferHandholds(SampleMotion(c, *motion));
+  if (handholds) {
+    c.handholds_ = InferHandholds(ms);
     if (!c.handholds_.empty()) {
       std::string boxes;
       c.handhold_boxes_ = MergeSupportBoxes(&c.handholds_, contact_attributes, &boxes, "handhold", kHandholdThickness);
