@@ -76,6 +76,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
     clip.Sample(t0 + i * every, &p);
     compiled.PostureToQpos(p, i == 0 ? nullptr : q.data(), q.data());
     std::copy(q.begin(), q.end(), rd->qpos);
+    compiled.PlaceHandholds(rd, t0 + i * every);
     mj_kinematics(m_, rd);
     low_grid_[i].resize(m_->ngeom);
     for (int g = 0; g < m_->ngeom; ++g) low_grid_[i][g] = compiled.GeomHeightAboveSupport(rd, g);
@@ -165,10 +166,12 @@ Vector3d ReferenceStream::ComAt(double t) {
 const RefStep& ReferenceStream::Next(long k) {
   Sample(k * control_dt_, last_k_ < 0);
   last_k_ = k;
+  step_.time = t0_ + k * control_dt_;
   if (belt_) step_.frame_accel.head<2>() = belt_->Acceleration(t0_ + k * control_dt_);
   if (k % kGeometryEvery == 0 && k != geom_k_) {
     mjData* rd = ref_data_.get();
     std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
+    compiled_.PlaceHandholds(rd, t0_ + k * control_dt_);
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
     for (int g = 0; g < m_->ngeom; ++g) {
@@ -232,7 +235,7 @@ void SimState::Load(const mjModel* m, mjData* d) const {
 }
 
 int BodyGeomOnGround(const mjModel* m, const mjContact& con) {
-  const bool w1 = m->geom_bodyid[con.geom1] == 0, w2 = m->geom_bodyid[con.geom2] == 0;
+  const bool w1 = sim::IsWorldBody(m, m->geom_bodyid[con.geom1]), w2 = sim::IsWorldBody(m, m->geom_bodyid[con.geom2]);
   return w1 && !w2 ? con.geom2 : w2 && !w1 ? con.geom1 : -1;
 }
 
@@ -262,7 +265,7 @@ void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
 }
 
 Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc)
-    : m_(compiled.model()), config_(tc) {
+    : m_(compiled.model()), compiled_(&compiled), config_(tc) {
   const mjModel* m = m_;
   const int nv = m->nv, nu = m->nu;
   const double mass_scale = tc.character.mass / 45.0;
@@ -320,7 +323,7 @@ Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc
   jrow_.assign(nv, 0.0);
   row_nz_.reserve(nv);
   ground_geom_ = mj_name2id(m, mjOBJ_GEOM, "ground");
-  for (int b = 1; b < m->nbody; ++b) body_mass_ += m->body_mass[b];
+  for (int b = 1; b < m->nbody; ++b) body_mass_ += sim::IsWorldBody(m, b) ? 0.0 : m->body_mass[b];
   support_body_.assign(m->nbody, 0);
   for (const sim::SegmentInfo& seg : compiled.segments()) {
     if (seg.body >= 0 && (seg.role == sim::Role::kFoot || seg.role == sim::Role::kToe)) support_body_[seg.body] = 1;
@@ -670,6 +673,8 @@ void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, 
   const double dt = m->opt.timestep;
   const double* q_ref = ref.q.data();
   const double* v_ref = ref.v.data();
+  // The handholds where they are at this step's time (mocap bodies: nothing moves them but this).
+  compiled_->PlaceHandholds(d, ref.time);
   // The tracked frame's inertia (a treadmill's belt speeding up): each body's mass times the
   // frame's acceleration, at its centre of mass (MuJoCo applies xfrc_applied there).
   // The stable PD's and the id law's equations of motion take it too, as the generalized force

@@ -76,6 +76,7 @@ struct RefStep {
   // The acceleration of the frame the clip is tracked in against the world (a treadmill's belt
   // speeding up: see sim/belt.h; zero otherwise). Every body feels its mass times it.
   Eigen::Vector3d frame_accel = Eigen::Vector3d::Zero();
+  double time = 0;  // s, clip time of this step
 };
 
 // Produces RefStep for control steps 0, 1, 2, ... in order (hinge3 branches continue from the
@@ -215,6 +216,7 @@ class Controller {
 
  private:
   const mjModel* m_;
+  const sim::CompiledModel* compiled_;  // places the handholds each step
   TrackConfig config_;
   Eigen::VectorXd kp_, kd_, strength_;
   Eigen::VectorXd damping_;  // joint damping inside the stable PD step (sim.damping controller), else zero

@@ -192,7 +192,7 @@ struct Search {
     double sum = 0;
     int n = 0;
     for (int b = 1; b < m->nbody; ++b) {
-      if (b == root && !world) continue;
+      if ((b == root && !world) || sim::IsWorldBody(m, b)) continue;
       const Vector3d e = (Vector3d(d->xpos + 3 * b) - p0) - (Vector3d(ref.body_pos.data() + 3 * b) - r0);
       sum += squared ? e.squaredNorm() : e.norm();
       ++n;

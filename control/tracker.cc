@@ -270,7 +270,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   return c;
 }
 
-sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const std::vector<char>* belt_frames) {
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const sim::Belt* belt) {
   model::Units units = clip.units;
   if (!tc.character.unit.empty()) {
     const auto mpu = model::MetresPerUnit(tc.character.unit);
@@ -282,7 +282,8 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
     if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
     units.up_axis = tc.character.up[0] - 'x';
   }
-  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion, belt_frames);
+  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion, belt ? &belt->moving : nullptr,
+                      belt ? &belt->shift : nullptr);
 }
 
 TrackModel PrepareTrack(const model::Clip& clip, const TrackConfig& tc) {
@@ -294,7 +295,7 @@ TrackModel PrepareTrack(const model::Clip& clip, const TrackConfig& tc) {
   if (out.belt.found()) {
     out.off_belt = clip;
     sim::ShiftRoots(out.compiled, out.belt, +1, &out.off_belt->motion);
-    out.compiled = CompileForTrack(*out.off_belt, tc, &out.belt.moving);
+    out.compiled = CompileForTrack(*out.off_belt, tc, &out.belt);
   }
   return out;
 }

@@ -199,8 +199,8 @@ struct TrackLog {
 int LeadingJumpFrames(const model::Clip& clip);
 
 // Compiles the clip's skeleton with the config's character, units and up axis as Track does.
-// `belt_frames`: see sim::Compile.
-sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const std::vector<char>* belt_frames = nullptr);
+// `belt` (may be null): the belt the clip was taken off (its moving frames and shift: see sim::Compile).
+sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& tc, const sim::Belt* belt = nullptr);
 
 // What Track simulates: the compiled model and, for a frame clip on a treadmill (sim.treadmill,
 // see sim/belt.h), the belt and the clip taken off it, which the model was compiled for.

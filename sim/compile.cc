@@ -284,7 +284,7 @@ double GeomLowestPoint(const mjModel* m, const mjData* d, int g) {
 double LowestContactPoint(const mjModel* m, const mjData* d) {
   double lowest = INFINITY;
   for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+    if (!IsBodyGeom(m, g)) continue;
     lowest = std::min(lowest, GeomLowestPoint(m, d, g));
   }
   return lowest;
@@ -473,6 +473,10 @@ constexpr double kSupportTolerance = 0.02, kSupportMin = 0.10, kSupportMargin = 
 constexpr double kHoldSlide = 0.05, kHoldRise = 0.03, kHoldMinSeconds = 0.5, kHoldBodyMove = 0.08, kHoldSink = 0.005;
 // A hand held lower than this (m) above the floor rests on the floor (mocap hands hover, as feet do).
 constexpr double kHoldMinHeight = 0.3;
+// A handhold is there this long (s) before and after its hold (a hand reaching for it lands on it).
+constexpr double kHoldMargin = 0.1;
+// Where a handhold is parked while no hand holds it (world m, far below the floor).
+constexpr double kHoldParked = -100.0;
 
 // A still window of +-`seconds` in sampled frames (at least one).
 int StillWindow(const MotionSamples& ms, double seconds) { return std::max(1, static_cast<int>(std::lround(seconds / ms.frame_dt))); }
@@ -489,7 +493,7 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
   ms.frame_dt = stride * motion.frame_time;
   ms.still_window = StillWindow(ms, kStillWindow);
   for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_bodyid[g] == 0 || (m->geom_contype[g] == 0 && m->geom_conaffinity[g] == 0)) continue;
+    if (!IsBodyGeom(m, g)) continue;
     ms.colliding.push_back(g);
     bool foot = false, hand = false;
     for (const SegmentInfo& seg : c.segments()) {
@@ -700,15 +704,18 @@ std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const 
   return InferSupportsFrom(SampleMotion(c, motion), motion.frames.size(), belt_frames);
 }
 
-std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
+std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
   const int n = static_cast<int>(ms.frames.size());
   const int min_frames = std::max(2, static_cast<int>(std::lround(kHoldMinSeconds / ms.frame_dt)));
   // The holds: per hand geom, runs of frames over which its centre stays within kHoldSlide
   // sideways and kHoldRise up or down of where the run began (a gripping hand's wrist turns), for
   // kHoldMinSeconds or more, kHoldMinHeight or more above the floor, while the centre of mass
   // moves kHoldBodyMove or more: the hand stays put in the world while the body moves on it.
-  // Each covers the cells under the hand, at the lowest point the hand reaches.
-  std::unordered_map<int64_t, double> held;
+  // Each covers the cells under the hand, at the lowest point the hand reaches, from kHoldMargin
+  // before the run to kHoldMargin after it.
+  const int margin = static_cast<int>(std::lround(kHoldMargin / ms.frame_dt));
+  std::vector<Handhold> holds;
+  std::vector<std::array<int, 2>> spans;  // sampled frames each hold is there
   for (size_t k = 0; k < ms.colliding.size(); ++k) {
     if (!ms.hand[k]) continue;
     for (int i = 0; i < n;) {
@@ -725,41 +732,62 @@ std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms) {
         ++i;
         continue;
       }
+      Handhold h;
       for (int f = i; f < j; ++f) {
-        ForEachCell(ms.frames[f][k], [&](int64_t key) {
-          auto [it, fresh] = held.emplace(key, low);
-          if (!fresh) it->second = std::min(it->second, low);
-        });
+        ForEachCell(ms.frames[f][k], [&](int64_t key) { h.cells.emplace(key, low); });
       }
+      spans.push_back({std::max(0, i - margin), std::min(n - 1, j - 1 + margin)});
+      h.t0 = spans.back()[0] * ms.frame_dt;
+      h.t1 = spans.back()[1] * ms.frame_dt;
+      holds.push_back(std::move(h));
       i = j;
     }
   }
-  // A cell any colliding geom sinks into (more than kHoldSink below its top, above its bottom) in
-  // any frame has no handhold: something passes through where the hold would be.
-  std::unordered_map<int64_t, double> out;
-  for (const auto& [key, top] : held) {
-    const auto [cx, cy] = SupportCellOfKey(key);
-    bool clear = true;
-    for (int i = 0; i < n && clear; ++i) {
-      for (const GeomSample& s : ms.frames[i]) {
-        const auto r = CellRange(s);
-        if (cx < r[0] || cx > r[1] || cy < r[2] || cy > r[3]) continue;
-        const double high = 2 * s.z - s.low;
-        if (s.low < top - kHoldSink && high > top - kHandholdThickness) {
-          clear = false;
-          break;
+  // A cell any colliding geom sinks into (more than kHoldSink below its top, above its bottom)
+  // while the hold is there has no handhold: something passes through where the hold would be.
+  for (size_t h = 0; h < holds.size(); ++h) {
+    for (auto it = holds[h].cells.begin(); it != holds[h].cells.end();) {
+      const auto [cx, cy] = SupportCellOfKey(it->first);
+      const double top = it->second;
+      bool clear = true;
+      for (int i = spans[h][0]; i <= spans[h][1] && clear; ++i) {
+        for (const GeomSample& s : ms.frames[i]) {
+          const auto r = CellRange(s);
+          if (cx < r[0] || cx > r[1] || cy < r[2] || cy > r[3]) continue;
+          const double high = 2 * s.z - s.low;
+          if (s.low < top - kHoldSink && high > top - kHandholdThickness) {
+            clear = false;
+            break;
+          }
         }
       }
+      it = clear ? std::next(it) : holds[h].cells.erase(it);
     }
-    if (clear) out.emplace(key, top);
   }
-  return out;
+  std::erase_if(holds, [](const Handhold& h) { return h.cells.empty(); });
+  return holds;
 }
 
-double CompiledModel::HandholdHeight(double x, double y) const {
-  if (handholds_.empty()) return NAN;
-  const auto it = handholds_.find(SupportKey(SupportCellIndex(x), SupportCellIndex(y)));
-  return it == handholds_.end() ? NAN : it->second;
+int CompiledModel::num_handhold_cells() const {
+  int n = 0;
+  for (const Handhold& h : handholds_) n += static_cast<int>(h.cells.size());
+  return n;
+}
+
+void CompiledModel::PlaceHandholds(mjData* d, double t) const {
+  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
+  if (!hold_shift_.empty() && !handholds_.empty()) {
+    const double u = std::clamp(t / hold_shift_dt_, 0.0, static_cast<double>(hold_shift_.size() - 1));
+    const size_t i = std::min(static_cast<size_t>(u), hold_shift_.size() - 1), j = std::min(i + 1, hold_shift_.size() - 1);
+    shift = hold_shift_[i] + (u - static_cast<double>(i)) * (hold_shift_[j] - hold_shift_[i]);
+  }
+  for (const Handhold& h : handholds_) {
+    double* p = d->mocap_pos + 3 * h.mocap;
+    const bool there = t >= h.t0 && t <= h.t1;
+    p[0] = there ? shift.x() : 0.0;
+    p[1] = there ? shift.y() : 0.0;
+    p[2] = there ? 0.0 : kHoldParked;
+  }
 }
 
 namespace {
@@ -830,16 +858,23 @@ double CompiledModel::SupportHeight(double x, double y) const {
 double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
   const double low = GeomLowestPoint(model_.get(), d, g);
   const double above = low - SupportHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
-  // A hand over a handhold, not sunk through it: its height above the hold.
+  // A hand over a handhold that is there (PlaceHandholds), not sunk through it: its height above
+  // the hold.
+  double height = above;
   if (!handholds_.empty() && g < static_cast<int>(hand_geom_.size()) && hand_geom_[g]) {
-    const double top = HandholdHeight(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1]);
-    if (low >= top - kHandholdThickness) return std::min(above, low - top);
+    for (const Handhold& h : handholds_) {
+      const double* p = d->mocap_pos + 3 * h.mocap;
+      if (p[2] != 0.0) continue;  // parked
+      const auto it = h.cells.find(SupportKey(SupportCellIndex(d->geom_xpos[3 * g] - p[0]), SupportCellIndex(d->geom_xpos[3 * g + 1] - p[1])));
+      if (it != h.cells.end() && low >= it->second - kHandholdThickness) height = std::min(height, low - it->second);
+    }
   }
-  return above;
+  return height;
 }
 
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
-                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames) {
+                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames,
+                      const std::vector<Eigen::Vector2d>* belt_shift) {
   if (belt_frames && (!motion || belt_frames->size() != motion->frames.size())) belt_frames = nullptr;  // not this motion's
   CompiledModel c;
   c.skeleton_ = skeleton;
@@ -1651,15 +1686,41 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   // Handholds (sim.handholds): slabs under the places where a hand stays put while the body moves
   // on it (see InferHandholds).
+  // They are found in the world: frames taken off a belt are moved back by its shift (a rail
+  // the runner holds stands still in the world, and moves in the belt's frame).
   if (handholds) {
-    c.handholds_ = InferHandholds(ms);
+    MotionSamples world = ms;
+    if (belt_shift && belt_shift->size() == motion->frames.size()) {
+      for (size_t i = 0; i < world.frames.size(); ++i) {
+        const Eigen::Vector2d& shift = (*belt_shift)[i * ms.stride];
+        for (GeomSample& s : world.frames[i]) {
+          s.x -= shift.x();
+          s.y -= shift.y();
+        }
+        world.com[i] -= shift;
+      }
+      c.hold_shift_ = *belt_shift;
+      c.hold_shift_dt_ = motion->frame_time;
+    }
+    c.handholds_ = InferHandholds(world);
     if (!c.handholds_.empty()) {
-      std::string boxes;
-      c.handhold_boxes_ = MergeSupportBoxes(&c.handholds_, contact_attributes, &boxes, "handhold", kHandholdThickness);
+      // Each a mocap body (placed by PlaceHandholds; parked at first) of slabs of negligible mass
+      // (MuJoCo needs some; no joint moves them, and the body sums leave them out).
+      std::string bodies;
+      for (size_t h = 0; h < c.handholds_.size(); ++h) {
+        std::string boxes;
+        c.handhold_boxes_ += MergeSupportBoxes(&c.handholds_[h].cells, contact_attributes + " mass=\"1e-6\"", &boxes,
+                                               fmt::format("handhold{}", h).c_str(), kHandholdThickness);
+        fmt::format_to(std::back_inserter(bodies), "    <body name=\"handhold{}\" mocap=\"true\" pos=\"0 0 {:.9g}\">\n{}    </body>\n", h, kHoldParked,
+                       boxes);
+      }
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
-      c.mjcf_.insert(at, boxes);
+      c.mjcf_.insert(at, bodies);
       load(c.mjcf_);
       m = c.model_.get();
+      for (size_t h = 0; h < c.handholds_.size(); ++h) {
+        c.handholds_[h].mocap = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, fmt::format("handhold{}", h).c_str())];
+      }
       c.hand_geom_.assign(m->ngeom, 0);
       for (int g = 0; g < m->ngeom; ++g) {
         for (const SegmentInfo& seg : c.segments_) c.hand_geom_[g] |= seg.body == m->geom_bodyid[g] && seg.role == Role::kHand;
@@ -1702,9 +1763,13 @@ std::string Summary(const CompiledModel& c) {
   out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; off: its motion's rms off its main axis, deg; + limits widened to the motion's range;\n"
          " ~ rigid: the motion never rotates it, character.still_joints; . a point: a leaf with nothing to span, welded, massless)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
-                 c.total_mass(), c.model()->nbody - 1, c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
+                 c.total_mass(), c.model()->nbody - 1 - static_cast<int>(c.handholds().size()), c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
                  c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");
-  if (c.num_handhold_boxes() > 0) fmt::format_to(std::back_inserter(out), "handholds {} slabs ({} cells)\n", c.num_handhold_boxes(), c.num_handhold_cells());
+  if (c.num_handhold_boxes() > 0) {
+    fmt::format_to(std::back_inserter(out), "handholds {} slabs ({} cells), there at", c.num_handhold_boxes(), c.num_handhold_cells());
+    for (const Handhold& h : c.handholds()) fmt::format_to(std::back_inserter(out), " {:.2f}-{:.2f} s", h.t0, h.t1);
+    out += "\n";
+  }
   for (size_t s = 0; s < c.segments().size(); ++s) {
     if (c.segments()[s].sole_drop > 0) fmt::format_to(std::back_inserter(out), "sole of {} lowered {:.4f} m to the floor it stands on\n", c.skeleton().segments()[s].name, c.segments()[s].sole_drop);
   }

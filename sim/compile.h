@@ -118,6 +118,15 @@ struct SegmentInfo {
 };
 
 // The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
+// A handhold (sim.handholds): where a hand stays put while the body moves on it (a rail, a
+// console leant on), from t0 to t1 (s, clip time; the hold and kHoldMargin either side). Its
+// cells are in the world, where the clip is off any belt.
+struct Handhold {
+  double t0 = 0, t1 = 0;
+  std::unordered_map<int64_t, double> cells;  // SupportKey(cell) -> the slab's top (world m)
+  int mocap = -1;                              // its mocap body's index in mjData::mocap_pos
+};
+
 class CompiledModel {
  public:
   const mjModel* model() const { return model_.get(); }
@@ -145,13 +154,17 @@ class CompiledModel {
   double SupportHeight(double x, double y) const;
   int num_support_cells() const { return static_cast<int>(supports_.size()); }
   int num_support_boxes() const { return support_boxes_; }  // cells merged into boxes of about one height
-  // The inferred handholds (sim.handholds): the top height (world m) of the hold under (x, y),
-  // NaN off them; their count in boxes.
-  double HandholdHeight(double x, double y) const;
-  int num_handhold_cells() const { return static_cast<int>(handholds_.size()); }
+  // The inferred handholds (sim.handholds): each a mocap body of slabs, there only while its hand
+  // holds (see Handhold); their count in cells and in boxes.
+  const std::vector<Handhold>& handholds() const { return handholds_; }
+  int num_handhold_cells() const;
   int num_handhold_boxes() const { return handhold_boxes_; }
+  // Puts each handhold where it is at clip time t (s) into d's mocap_pos: over its cells while
+  // its hand holds, moved by the belt's shift when the clip is tracked in a belt's frame (the
+  // rail a runner holds stands still in the world), else parked far below the floor.
+  void PlaceHandholds(mjData* d, double t) const;
   // Height of geom g's lowest point above the floor or the support under its centre (for a hand
-  // over a handhold, not sunk through it, above the hold).
+  // over a handhold placed in d (PlaceHandholds), not sunk through it, above the hold).
   double GeomHeightAboveSupport(const mjData* d, int g) const;
 
   // A file-frame point (file units) to world metres, ground shift included.
@@ -169,7 +182,8 @@ class CompiledModel {
 
  private:
   friend CompiledModel Compile(const model::Skeleton&, const model::Units&, const CharacterConfig&,
-                               const PhysicsOptions&, const model::Motion*, const std::vector<char>*);
+                               const PhysicsOptions&, const model::Motion*, const std::vector<char>*,
+                               const std::vector<Eigen::Vector2d>*);
   MjModelPtr model_;
   std::string mjcf_;
   model::Skeleton skeleton_;
@@ -186,8 +200,10 @@ class CompiledModel {
   std::vector<double> controller_damping_;
   std::unordered_map<int64_t, double> supports_;  // SupportKey(cell) -> top height
   int support_boxes_ = 0;
-  std::unordered_map<int64_t, double> handholds_;  // SupportKey(cell) -> top height
+  std::vector<Handhold> handholds_;
   int handhold_boxes_ = 0;
+  std::vector<Eigen::Vector2d> hold_shift_;  // per motion frame: the belt's shift (empty: none)
+  double hold_shift_dt_ = 0;                 // s between its entries
   std::vector<char> hand_geom_;  // per geom: of a hand (set when there are handholds)
 };
 
@@ -214,16 +230,20 @@ std::optional<RoleGuess> RoleFromName(const std::string& name);
 // message carries MuJoCo's error).
 // `belt_frames` (may be null; one entry per frame of `motion`): frames on a moving treadmill belt
 // (sim/belt.h), taken off it; their feet's ground contacts stand for the supports, as still feet
-// do (a run's stances are too short to be still for +-0.1 s).
+// do (a run's stances are too short to be still for +-0.1 s). `belt_shift` (may be null; one
+// entry per frame of `motion`): the belt's shift those frames were taken off it by (Belt::shift),
+// so that handholds are found in the world and follow the belt's frame (PlaceHandholds).
 CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units, const CharacterConfig& character,
-                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames = nullptr);
+                      const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames = nullptr,
+                      const std::vector<Eigen::Vector2d>* belt_shift = nullptr);
 
 // Supports the frames stand on above the floor (sim.supports; see compile.cc): top height per
 // kSupportCell cell, for a compiled model with its ground shift. Empty when there are none.
 struct MotionSamples;
-// Handholds from sampled frames: SupportKey(cell) -> the top of a slab under a hand that stays
-// put while the body moves on it (a rail, a console the actor leant on).
-std::unordered_map<int64_t, double> InferHandholds(const MotionSamples& ms);
+// Handholds from sampled frames (their positions in the world): one per run of frames over which
+// a hand stays put while the body moves on it (a rail, a console the actor leant on), in time order
+// per hand (their `mocap` unset).
+std::vector<Handhold> InferHandholds(const MotionSamples& ms);
 std::unordered_map<int64_t, double> InferSupports(const CompiledModel& c, const model::Motion& motion, const std::vector<char>* belt_frames = nullptr);
 
 // The floor under frames whose feet stand at `heights` (m; the lowest point of the still feet,
@@ -239,6 +259,12 @@ double FloorFromStances(std::vector<double> heights, int frames);
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
 // kinematics in `d`.
 double GeomLowestPoint(const mjModel* m, const mjData* d, int g);
+// Whether body b is scenery: the world, or a mocap body (a handhold), which no joint moves.
+inline bool IsWorldBody(const mjModel* m, int b) { return b == 0 || m->body_mocapid[b] >= 0; }
+// Whether geom g is a colliding geom of the character's body (not scenery).
+inline bool IsBodyGeom(const mjModel* m, int g) {
+  return !IsWorldBody(m, m->geom_bodyid[g]) && (m->geom_contype[g] != 0 || m->geom_conaffinity[g] != 0);
+}
 // Lowest world z (m) any colliding geom of the body reaches (world-body geoms, the ground, not
 // counted) after kinematics in `d`; +infinity when there is none.
 double LowestContactPoint(const mjModel* m, const mjData* d);

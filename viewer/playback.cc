@@ -87,17 +87,19 @@ SimFrame Playback::Capture(double t, const mjModel* m, const mjData* d) {
 bool Playback::FrameFalls(const SimFrame& f, mjData* sim, mjData* ghost) const {
   const mjModel* m = compiled_.model();
   std::copy(f.qpos.begin(), f.qpos.end(), sim->qpos);
+  compiled_.PlaceHandholds(sim, f.time);
   mj_kinematics(m, sim);
   model::Posture p;
   reference_.Sample(f.time, &p);
   compiled_.PostureToQpos(p, nullptr, ghost->qpos);
+  compiled_.PlaceHandholds(ghost, f.time);
   mj_kinematics(m, ghost);
   const Eigen::Vector3d root(sim->qpos), ref_root(ghost->qpos);
   if ((root - ref_root).norm() > config_.fall_root_drift) return true;
   // Geoms touching the ground (or a support) in the simulated frame that the reference holds
   // high above the floor or the support under it.
   for (int g = 0; g < m->ngeom; ++g) {
-    if (m->geom_bodyid[g] == 0) continue;
+    if (sim::IsWorldBody(m, m->geom_bodyid[g])) continue;
     if (compiled_.GeomHeightAboveSupport(sim, g) <= 0.005 && compiled_.GeomHeightAboveSupport(ghost, g) > config_.fall_contact_height) return true;
   }
   return false;
@@ -148,6 +150,8 @@ FrameInfo Playback::Pose(double t, mjData* sim, mjData* ghost, std::vector<SimFr
   std::vector<double> q;
   ReferenceQpos(t, &q);
   std::copy(q.begin(), q.end(), ghost->qpos);
+  compiled_.PlaceHandholds(ghost, t);
+  compiled_.PlaceHandholds(sim, t);
   mj_kinematics(m, ghost);
   mj_comPos(m, ghost);
   contacts->clear();
@@ -178,8 +182,13 @@ FrameInfo Playback::Pose(double t, mjData* sim, mjData* ghost, std::vector<SimFr
   }
   info.fall_time = fall_scan_[i];
   double e = 0;
-  for (int b = 1; b < m->nbody; ++b) e += (Eigen::Vector3d(sim->xpos + 3 * b) - Eigen::Vector3d(ghost->xpos + 3 * b)).norm();
-  info.error_m = m->nbody > 1 ? e / (m->nbody - 1) : 0.0;
+  int bodies = 0;
+  for (int b = 1; b < m->nbody; ++b) {
+    if (sim::IsWorldBody(m, b)) continue;  // a handhold
+    e += (Eigen::Vector3d(sim->xpos + 3 * b) - Eigen::Vector3d(ghost->xpos + 3 * b)).norm();
+    ++bodies;
+  }
+  info.error_m = bodies > 0 ? e / bodies : 0.0;
   return info;
 }
 

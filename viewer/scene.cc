@@ -35,7 +35,7 @@ Scene::Scene(const sim::CompiledModel& compiled, int offscreen_width, int offscr
       break;
     }
   }
-  for (int b = 1; b < model_->nbody; ++b) body_mass_ += model_->body_mass[b];
+  for (int b = 1; b < model_->nbody; ++b) body_mass_ += sim::IsWorldBody(model_, b) ? 0.0 : model_->body_mass[b];
   body_actuators_.resize(model_->nbody);
   for (int a = 0; a < model_->nu; ++a) {
     if (model_->actuator_trntype[a] != mjTRN_JOINT) continue;

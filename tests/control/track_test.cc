@@ -278,6 +278,43 @@ TEST(Track, ABallKneeCarriesTheSupportAboutItsOwnAxis) {
   EXPECT_NE(on.report["mpjpe_m"].get<double>(), off.report["mpjpe_m"].get<double>());
 }
 
+TEST(Track, ARailHeldWhileRunningOnATreadmillMovesWithTheBeltsFrame) {
+  // arena_louise holds the treadmill's left rail (her left hand still in the world, 1.1 m up) while
+  // she runs on its belt, from 8.7 s to 21 s. In the belt's frame, where she is tracked, the rail
+  // moves by the belt's shift: the handhold there at 15 s is moved by it, and her reference's left
+  // hand rests on it.
+  CHARSIM_REQUIRE_SHARED();
+  const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/arena_louise.bvh");
+  const TrackModel tm = PrepareTrack(clip, ReadTrackConfig(DefaultConfig()));
+  ASSERT_TRUE(tm.belt.found());
+  const sim::CompiledModel& c = tm.compiled;
+  const sim::Handhold* rail = nullptr;
+  for (const sim::Handhold& h : c.handholds()) rail = h.t1 - h.t0 > 10 ? &h : rail;
+  ASSERT_NE(rail, nullptr) << sim::Summary(c);
+  const mjModel* m = c.model();
+  sim::MjDataPtr d(mj_makeData(m));
+  const double t = 15.0;
+  model::Posture p;
+  tm.reference(clip).Sample(t, &p);
+  c.PostureToQpos(p, nullptr, d->qpos);
+  c.PlaceHandholds(d.get(), t);
+  mj_kinematics(m, d.get());
+  const Eigen::Vector2d shift = tm.belt.At(t);
+  EXPECT_GT(shift.norm(), 5.0);  // the belt has carried her feet metres by then
+  EXPECT_NEAR(d->mocap_pos[3 * rail->mocap], shift.x(), 1e-2);
+  EXPECT_NEAR(d->mocap_pos[3 * rail->mocap + 1], shift.y(), 1e-2);
+  EXPECT_EQ(d->mocap_pos[3 * rail->mocap + 2], 0.0);
+  bool resting = false;
+  for (const sim::SegmentInfo& seg : c.segments()) {
+    if (seg.role != sim::Role::kHand || seg.side <= 0) continue;
+    for (int g = 0; g < m->ngeom; ++g) resting |= m->geom_bodyid[g] == seg.body && c.GeomHeightAboveSupport(d.get(), g) < 0.06;
+  }
+  EXPECT_TRUE(resting);
+  // At the clip's start no hand holds: every hold is parked.
+  c.PlaceHandholds(d.get(), 0.0);
+  for (const sim::Handhold& h : c.handholds()) EXPECT_NE(d->mocap_pos[3 * h.mocap + 2], 0.0);
+}
+
 TEST(Track, AssistedCmuWalkTracksTheMotion) {
   CHARSIM_REQUIRE_SHARED();
   const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});

@@ -1195,7 +1195,13 @@ TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
     return Eigen::Vector3d(0.3 + 0.5 * s, 0.0, 1.04 + jitter);
   };
   auto sways = [](double t) { return Eigen::Vector2d(0.1 * t, 0.0); };
-  const auto holds = InferHandholds(HandSamples(resting, sways));
+  const auto found = InferHandholds(HandSamples(resting, sways));
+  ASSERT_EQ(found.size(), 1u);
+  // There while the hand stays within 5 cm of where its run began (from 0.4 s, 5 cm before it
+  // rests, to 1.5 s, when it leaves), and 0.1 s either side.
+  EXPECT_NEAR(found[0].t0, 0.3, 0.015);
+  EXPECT_NEAR(found[0].t1, 1.6, 0.015);
+  const auto& holds = found[0].cells;
   // The hand covers x 0.26-0.34 and y -0.04-0.04 m while it rests: cells 5-6 by -1-0, and the
   // cells it covers as it leaves (within 5 cm of where it rested).
   for (const int64_t ix : {5, 6}) {
@@ -1217,14 +1223,20 @@ TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
   EXPECT_TRUE(InferHandholds(HandSamples([](double t) { return Eigen::Vector3d(t < 0.6 || t > 1.0 ? t : 0.6, 0.0, 1.0); }, sways)).empty());
   // Drifting at 0.2 m/s: never within 5 cm for 0.5 s.
   EXPECT_TRUE(InferHandholds(HandSamples([](double t) { return Eigen::Vector3d(0.2 * t, 0.0, 1.0); }, sways)).empty());
-  // A geom passing through where the slab would be, at 1.8 s (the foot's sample moved there):
-  // that cell has no hold, the others keep theirs.
+  // A geom passing through where the slab would be, at 1.2 s while it is there (the foot's sample
+  // moved there): that cell has no hold, the others keep theirs.
   MotionSamples crossed = HandSamples(resting, sways);
-  crossed.frames[180][1] = GeomSample{0.98, 0.27, -0.02, 0.01, 0.01, 1.0};
+  crossed.frames[120][1] = GeomSample{0.98, 0.27, -0.02, 0.01, 0.01, 1.0};
   const auto kept = InferHandholds(crossed);
-  EXPECT_EQ(kept.count(SupportKey(5, -1)), 0u);
-  EXPECT_EQ(kept.count(SupportKey(6, 0)), 1u);
-  EXPECT_EQ(kept.size() + 1, holds.size());
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_EQ(kept[0].cells.count(SupportKey(5, -1)), 0u);
+  EXPECT_EQ(kept[0].cells.count(SupportKey(6, 0)), 1u);
+  EXPECT_EQ(kept[0].cells.size() + 1, holds.size());
+  // ... at 1.9 s, after it is gone: the hold keeps every cell (the slab is there only in its time).
+  MotionSamples later = HandSamples(resting, sways);
+  later.frames[190][1] = GeomSample{0.98, 0.27, -0.02, 0.01, 0.01, 1.0};
+  ASSERT_EQ(InferHandholds(later).size(), 1u);
+  EXPECT_EQ(InferHandholds(later)[0].cells.size(), holds.size());
   // sim.handholds: auto by default, off, nothing else.
   EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).handholds);
   YAML::Node off = YAML::Clone(DefaultConfig()["sim"]);
@@ -1259,22 +1271,36 @@ TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
     }
     ++with;
     ASSERT_GE(c.num_handhold_boxes(), 1);
-    EXPECT_NE(c.mjcf().find("<geom name=\"handhold_"), std::string::npos);
+    EXPECT_NE(c.mjcf().find("<body name=\"handhold0\" mocap=\"true\""), std::string::npos);
     EXPECT_NE(Summary(c).find("handholds "), std::string::npos);
     const mjModel* m = c.model();
     MjDataPtr d(mj_makeData(m));
     c.PostureToQpos(clip.motion.frames[850], nullptr, d->qpos);
-    mj_kinematics(m, d.get());
-    bool resting = false;
-    for (const SegmentInfo& seg : c.segments()) {
-      if (seg.role != Role::kHand || seg.side <= 0) continue;
-      for (int g = 0; g < m->ngeom; ++g) {
-        if (m->geom_bodyid[g] != seg.body) continue;
-        EXPECT_GT(GeomLowestPoint(m, d.get(), g), 0.9);
-        resting |= c.GeomHeightAboveSupport(d.get(), g) < 0.06;
+    // At 8.5 s a hold is there, under the left hand; at 3 s, where no hand holds, none is.
+    for (const double t : {8.5, 3.0}) {
+      SCOPED_TRACE(t);
+      c.PlaceHandholds(d.get(), t);
+      mj_kinematics(m, d.get());
+      int there = 0;
+      for (const Handhold& h : c.handholds()) there += d->mocap_pos[3 * h.mocap + 2] == 0.0 ? 1 : 0;
+      EXPECT_EQ(there > 0, t > 5);
+      bool resting = false;
+      for (const SegmentInfo& seg : c.segments()) {
+        if (seg.role != Role::kHand || seg.side <= 0) continue;
+        for (int g = 0; g < m->ngeom; ++g) {
+          if (m->geom_bodyid[g] != seg.body) continue;
+          EXPECT_GT(GeomLowestPoint(m, d.get(), g), 0.9);
+          resting |= c.GeomHeightAboveSupport(d.get(), g) < 0.06;
+        }
       }
+      EXPECT_EQ(resting, t > 5);
     }
-    EXPECT_TRUE(resting);
+    // The handholds' bodies are scenery, not the character's: parked 100 m down (at 3 s), they
+    // are not its lowest point.
+    int mocap_bodies = 0;
+    for (int b = 0; b < m->nbody; ++b) mocap_bodies += m->body_mocapid[b] >= 0 && IsWorldBody(m, b) ? 1 : 0;
+    EXPECT_EQ(mocap_bodies, static_cast<int>(c.handholds().size()));
+    EXPECT_GT(LowestContactPoint(m, d.get()), -0.1);
     // sim.handholds off: none.
     PhysicsOptions off = DefaultPhysics();
     off.handholds = false;
