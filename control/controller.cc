@@ -167,11 +167,11 @@ const RefStep& ReferenceStream::Next(long k) {
   Sample(k * control_dt_, last_k_ < 0);
   last_k_ = k;
   step_.time = t0_ + k * control_dt_;
-  if (belt_) step_.frame_accel.head<2>() = belt_->Acceleration(t0_ + k * control_dt_);
+  if (belt_) step_.frame_accel.head<2>() = belt_->Acceleration(step_.time);
   if (k % kGeometryEvery == 0 && k != geom_k_) {
     mjData* rd = ref_data_.get();
     std::copy(step_.q.begin(), step_.q.end(), rd->qpos);
-    compiled_.PlaceHandholds(rd, t0_ + k * control_dt_);
+    compiled_.PlaceHandholds(rd, step_.time);
     mj_kinematics(m_, rd);
     mj_comPos(m_, rd);
     for (int g = 0; g < m_->ngeom; ++g) {

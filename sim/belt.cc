@@ -45,7 +45,7 @@ std::vector<int> GroundContacts(const MotionSamples& ms, double window_s) {
   return out;
 }
 
-Eigen::Vector2d Belt::At(double t) const {
+Eigen::Vector2d ShiftAt(const std::vector<Eigen::Vector2d>& shift, double frame_time, double t) {
   if (shift.empty()) return Eigen::Vector2d::Zero();
   const double u = std::clamp(t / frame_time, 0.0, static_cast<double>(shift.size() - 1));
   const size_t i = std::min(static_cast<size_t>(u), shift.size() - 1);
@@ -53,6 +53,8 @@ Eigen::Vector2d Belt::At(double t) const {
   const double a = u - static_cast<double>(i);
   return (1 - a) * shift[i] + a * shift[i + 1];
 }
+
+Eigen::Vector2d Belt::At(double t) const { return ShiftAt(shift, frame_time, t); }
 
 Eigen::Vector2d Belt::Acceleration(double t) const {
   const double end = frame_time * static_cast<double>(shift.size() > 0 ? shift.size() - 1 : 0);

@@ -775,12 +775,7 @@ int CompiledModel::num_handhold_cells() const {
 }
 
 void CompiledModel::PlaceHandholds(mjData* d, double t) const {
-  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
-  if (!hold_shift_.empty() && !handholds_.empty()) {
-    const double u = std::clamp(t / hold_shift_dt_, 0.0, static_cast<double>(hold_shift_.size() - 1));
-    const size_t i = std::min(static_cast<size_t>(u), hold_shift_.size() - 1), j = std::min(i + 1, hold_shift_.size() - 1);
-    shift = hold_shift_[i] + (u - static_cast<double>(i)) * (hold_shift_[j] - hold_shift_[i]);
-  }
+  const Eigen::Vector2d shift = handholds_.empty() ? Eigen::Vector2d::Zero() : ShiftAt(hold_shift_, hold_shift_dt_, t);
   for (const Handhold& h : handholds_) {
     double* p = d->mocap_pos + 3 * h.mocap;
     const bool there = t >= h.t0 && t <= h.t1;

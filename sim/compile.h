@@ -117,7 +117,6 @@ struct SegmentInfo {
   double sole_drop = 0.0;  // m a foot's sole was lowered to reach the floor (PhysicsOptions::fit_soles)
 };
 
-// The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
 // A handhold (sim.handholds): where a hand stays put while the body moves on it (a rail, a
 // console leant on), from t0 to t1 (s, clip time; the hold and kHoldMargin either side). Its
 // cells are in the world, where the clip is off any belt.
@@ -127,6 +126,7 @@ struct Handhold {
   int mocap = -1;                              // its mocap body's index in mjData::mocap_pos
 };
 
+// The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
 class CompiledModel {
  public:
   const mjModel* model() const { return model_.get(); }
@@ -259,6 +259,9 @@ double FloorFromStances(std::vector<double> heights, int frames);
 // Lowest world z (m) of geom `g` (sphere, capsule or box; other types: its centre) after
 // kinematics in `d`.
 double GeomLowestPoint(const mjModel* m, const mjData* d, int g);
+// The shift at time t (s) of per-frame shifts `frame_time` s apart (a belt's, Belt::shift): linear
+// between frames, clamped to them; zero when there are none. (Defined in belt.cc.)
+Eigen::Vector2d ShiftAt(const std::vector<Eigen::Vector2d>& shift, double frame_time, double t);
 // Whether body b is scenery: the world, or a mocap body (a handhold), which no joint moves.
 inline bool IsWorldBody(const mjModel* m, int b) { return b == 0 || m->body_mocapid[b] >= 0; }
 // Whether geom g is a colliding geom of the character's body (not scenery).
