@@ -10,6 +10,11 @@ namespace {
 
 // GroundContacts' thresholds (m, m/s).
 constexpr double kContactHeight = 0.03, kContactRise = 0.3;
+// GroundContacts' floor: this quantile of the body's lowest point over the window, not its
+// minimum: mocap feet dip a few centimetres into the floor as they strike and push off (the
+// PyMO sample walk's by 3-5 cm, a fifth of the time), and with the dips for the floor a flat
+// stance foot stands too high to count, leaving only the dips, moving feet, for contacts.
+constexpr double kContactFloorQuantile = 0.2;
 // The belt's velocity is averaged over +-kSmoothing s, so that it starts and stops smoothly.
 constexpr double kSmoothing = 0.25;
 
@@ -31,9 +36,12 @@ std::vector<int> GroundContacts(const MotionSamples& ms, double window_s) {
   const double dt = ms.frame_dt;
   const int w = std::max(1, static_cast<int>(std::lround(window_s / dt)));
   std::vector<int> out(n, -1);
+  std::vector<double> lows;
   for (int i = 1; i + 1 < n; ++i) {
-    double floor = INFINITY;
-    for (int j = std::max(0, i - w); j <= std::min(n - 1, i + w); ++j) floor = std::min(floor, ms.body_low[j]);
+    lows.assign(ms.body_low.begin() + std::max(0, i - w), ms.body_low.begin() + std::min(n - 1, i + w) + 1);
+    auto q = lows.begin() + static_cast<std::ptrdiff_t>(kContactFloorQuantile * static_cast<double>(lows.size() - 1));
+    std::nth_element(lows.begin(), q, lows.end());
+    const double floor = *q;
     int lowest = -1;
     for (size_t k = 0; k < ms.colliding.size(); ++k) {
       if (ms.foot[k] && (lowest < 0 || ms.frames[i][k].low < ms.frames[i][lowest].low)) lowest = static_cast<int>(k);

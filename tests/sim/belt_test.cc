@@ -159,6 +159,29 @@ TEST(Belt, NoBeltUnderSlidesThatAreShortOrChangeDirection) {
   EXPECT_TRUE(InferBelt(c, MovedStand(c, 6.0, [](double t) { return Eigen::Vector3d(1.2 * std::clamp(t - 1.0, 0.0, 4.0), 0, 0); }).motion).found());
 }
 
+TEST(Belt, FeetDippingIntoTheFloorAsTheyMoveAreNoBelt) {
+  // Standing on a still floor, the body lurches 12 cm forward every 0.5 s, in 0.15 s, sinking
+  // 4 cm into the floor as it goes (mocap feet dip below the floor as they strike and push off).
+  // The dips are the body's lowest points, and the feet move through their bottoms at 1.6 m/s;
+  // between them the feet stand still on the floor. Taken for the floor, the dips would leave
+  // only their bottoms, moving, for contacts: a belt at 1.6 m/s.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  auto lurches = [](double t) {
+    const double period = 0.5, dip = 0.15;
+    const double k = std::floor(t / period), u = std::clamp((t - k * period) / dip, 0.0, 1.0);
+    const double x = 0.12 * (k + u - std::sin(2 * M_PI * u) / (2 * M_PI)), z = -0.04 * std::pow(std::sin(M_PI * u), 2);
+    return Eigen::Vector3d(x, 0, z);
+  };
+  const model::Clip clip = MovedStand(c, 6.0, lurches);
+  EXPECT_FALSE(InferBelt(c, clip.motion).found());
+  // The same lurches, 4 cm over a belt that carries the feet back at 1.2 m/s: the belt is found.
+  const model::Clip on_belt = MovedStand(c, 6.0, [&](double t) -> Eigen::Vector3d { return lurches(t) + Eigen::Vector3d(-1.2 * t, 0, 0.04); });
+  const Belt belt = InferBelt(c, on_belt.motion);
+  ASSERT_TRUE(belt.found());
+  EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
+}
+
 TEST(Belt, NoBeltUnderTheShippedMotions) {
   // The walk's stance feet stay where they were put down, as a walk over still ground does.
   for (const char* name : {"stand", "squat", "wave", "walk"}) {
