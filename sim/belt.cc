@@ -13,7 +13,7 @@ constexpr double kContactHeight = 0.03, kContactRise = 0.3;
 // GroundContacts' floor: this quantile of the body's lowest point over the window, not its
 // minimum: mocap feet dip a few centimetres into the floor as they strike and push off (the
 // PyMO sample walk's by 3-5 cm, a fifth of the time), and with the dips for the floor a flat
-// stance foot stands too high to count, leaving only the dips, moving feet, for contacts.
+// stance foot stands too high to count, leaving the dips' moving feet for contacts.
 constexpr double kContactFloorQuantile = 0.2;
 // The belt's velocity is averaged over +-kSmoothing s, so that it starts and stops smoothly.
 constexpr double kSmoothing = 0.25;

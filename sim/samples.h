@@ -33,7 +33,7 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion);
 
 // Per sampled frame, the foot or toe geom (an index into `colliding`) that touches the ground, or
 // -1: the lowest foot geom, when its lowest point is within 3 cm of the floor, or whatever the
-// body stands on, around the frame (the lower quartile of the body's lowest point within
+// body stands on, around the frame (the 20th percentile of the body's lowest point within
 // +-window_s: mocap feet dip below it as they strike and push off) and it rises or sinks slower
 // than 0.3 m/s. Only the lowest: a swing foot skimming the floor moves at twice the body's speed.
 // (Defined in belt.cc.)
