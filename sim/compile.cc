@@ -1684,8 +1684,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // They are found in the world: frames taken off a belt are moved back by its shift (a rail
   // the runner holds stands still in the world, and moves in the belt's frame).
   if (handholds) {
-    MotionSamples world = ms;
+    const MotionSamples* held = &ms;
+    MotionSamples world;  // ms off the belt's frame, when it was taken off a belt
     if (belt_shift && belt_shift->size() == motion->frames.size()) {
+      world = ms;
+      held = &world;
       for (size_t i = 0; i < world.frames.size(); ++i) {
         const Eigen::Vector2d& shift = (*belt_shift)[i * ms.stride];
         for (GeomSample& s : world.frames[i]) {
@@ -1697,7 +1700,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       c.hold_shift_ = *belt_shift;
       c.hold_shift_dt_ = motion->frame_time;
     }
-    c.handholds_ = InferHandholds(world);
+    c.handholds_ = InferHandholds(*held);
     if (!c.handholds_.empty()) {
       // Each a mocap body (placed by PlaceHandholds; parked at first) of slabs of negligible mass
       // (MuJoCo needs some; no joint moves them, and the body sums leave them out).
