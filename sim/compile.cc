@@ -859,7 +859,7 @@ double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
   if (!handholds_.empty() && g < static_cast<int>(hand_geom_.size()) && hand_geom_[g]) {
     for (const Handhold& h : handholds_) {
       const double* p = d->mocap_pos + 3 * h.mocap;
-      if (p[2] != 0.0) continue;  // parked
+      if (p[2] == kHoldParked) continue;
       const auto it = h.cells.find(SupportKey(SupportCellIndex(d->geom_xpos[3 * g] - p[0]), SupportCellIndex(d->geom_xpos[3 * g + 1] - p[1])));
       if (it != h.cells.end() && low >= it->second - kHandholdThickness) height = std::min(height, low - it->second);
     }
