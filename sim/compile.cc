@@ -1312,6 +1312,23 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     welded_leaf[s] = simulated[s] && s != c.sim_root_ &&
                      ((skeleton.segments()[s].child_joints.empty() && c.joints_[s - 1].type == DofType::kFixed) || attached[s]);
   }
+  // An actuated toe below a foot, with length (its tip ahead of its joint in the foot's stance
+  // posture): the foot's box ends at its joint and it is a colliding box of its own.
+  auto hinged_toe = [&](int s) {
+    if (c.segments_[s].role != Role::kToe || !simulated[s] || s == c.sim_root_ || c.joints_[s - 1].count == 0) return false;
+    const int parent = skeleton.joint(skeleton.segments()[s].parent_joint).parent.value();
+    if (c.segments_[parent].role != Role::kFoot || !simulated[parent]) return false;
+    const FootPoints toe = foot_points(stance_pose[parent], s);
+    return (toe.tip - toe.ankle).head<2>().norm() > 0.02 * size_scale;
+  };
+  // The first hinged toe below foot segment s, or -1.
+  auto hinged_toe_of = [&](int s) {
+    for (model::JointIndex cj : skeleton.segments()[s].child_joints) {
+      const int child = skeleton.joint(cj).child.value();
+      if (hinged_toe(child)) return child;
+    }
+    return -1;
+  };
   for (int s = 0; s < ns; ++s) {
     if (!simulated[s] || (s != c.sim_root_ && c.joints_[s - 1].point)) continue;
     const model::Segment& seg = skeleton.segments()[s];
@@ -1339,31 +1356,51 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     if (!ends.empty()) mean /= static_cast<double>(ends.size());
     Geom g;
     g.radius = radius;
-    if (info.role == Role::kFoot) {
-      // A box from heel to toe tip, flat on the ground in the foot's stance posture.
-      const model::SkeletonPose& fp = stance_pose[s];
-      const FootPoints pts = foot_points(fp, s);
-      const Eigen::Vector3d ankle = pts.ankle, tip = pts.tip;
-      const double lowest = std::min(pts.lowest, ankle.z() - radius);
-      Eigen::Vector3d forward(tip.x() - ankle.x(), tip.y() - ankle.y(), 0.0);
+    if (info.role == Role::kFoot || (info.role == Role::kToe && hinged_toe(s))) {
+      // A box from heel to toe tip, flat on the ground in the foot's stance posture. A foot whose
+      // toe is actuated (a toe that bends, given a DoF by the character) ends at the toe's joint,
+      // and the toe is a box of the same width and sole from its joint to the tip.
+      const int foot = info.role == Role::kFoot ? s : skeleton.joint(seg.parent_joint).parent.value();
+      const model::SkeletonPose& fp = stance_pose[foot];
+      const FootPoints whole = foot_points(fp, foot);
+      const double foot_radius = info.role == Role::kFoot ? radius : character.role(Role::kFoot).radius * size_scale;
+      const double lowest = std::min(whole.lowest, whole.ankle.z() - foot_radius);
+      const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+      // The forward direction and length of the foot's whole box, ankle to tip.
+      Eigen::Vector3d forward(whole.tip.x() - whole.ankle.x(), whole.tip.y() - whole.ankle.y(), 0.0);
       double length = forward.norm();
       if (length < 0.05 * size_scale) {
         forward = Eigen::Vector3d::UnitX();
         length = 0.15 * size_scale;
       }
       forward.normalize();
-      const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
-      const Eigen::Vector3d lateral = up.cross(forward);
       const double heel = 0.3 * length;
-      const double height = std::max(0.04 * size_scale, ankle.z() - lowest);
-      const Eigen::Vector3d centre_w = ankle + forward * (length - heel) / 2.0 + up * (lowest + height / 2.0 - ankle.z());
+      const double half_width = 0.2 * (length + heel) + 0.01;
+      // The span along `forward` from the segment's joint: [-back, ahead].
+      Eigen::Vector3d origin = whole.ankle;
+      double back = heel, ahead = length;
+      const int toe = hinged_toe_of(foot);
+      if (toe >= 0) {
+        const Eigen::Vector3d toe_joint = c.ToWorld(fp.segment_positions[toe]);
+        const double at = (toe_joint - whole.ankle).dot(forward);
+        if (info.role == Role::kFoot) {
+          ahead = at;
+        } else {
+          origin = toe_joint;
+          back = 0;
+          ahead = length - at;
+        }
+      }
+      const double height = info.role == Role::kFoot ? std::max(0.04 * size_scale, origin.z() - lowest) : std::max(0.02 * size_scale, origin.z() - lowest);
+      const Eigen::Vector3d lateral = up.cross(forward);
+      const Eigen::Vector3d centre_w = origin + forward * (ahead - back) / 2.0 + up * (lowest + height / 2.0 - origin.z());
       Eigen::Matrix3d box_w;
       box_w << forward, lateral, up;
       const Eigen::Quaterniond q_body_w = (c.q_WF_ * fp.segment_orientations[s] * c.q_WF_.conjugate()).normalized();
       g.type = "box";
-      g.pos = q_body_w.conjugate() * (centre_w - ankle);
+      g.pos = q_body_w.conjugate() * (centre_w - origin);
       g.quat = (q_body_w.conjugate() * Eigen::Quaterniond(box_w)).normalized();
-      g.half = Eigen::Vector3d((length + heel) / 2.0, 0.2 * (length + heel) + 0.01, height / 2.0);
+      g.half = Eigen::Vector3d((ahead + back) / 2.0, half_width, height / 2.0);
     } else if (info.role == Role::kHead || info.role == Role::kHand) {
       g.type = "sphere";
       g.pos = ends.empty() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(mean / 2.0);
@@ -1403,7 +1440,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       g.type = "sphere";
       g.radius = info.role == Role::kPelvis ? radius : std::min(radius, 0.03 * size_scale);
     }
-    if (info.role == Role::kToe || info.role == Role::kFinger) g.contact = false;
+    if ((info.role == Role::kToe && !hinged_toe(s)) || info.role == Role::kFinger) g.contact = false;
     geoms[s].push_back(g);
   }
 
@@ -1654,6 +1691,14 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       g.half.z() += drop / 2;
       g.pos -= g.quat * Eigen::Vector3d(0, 0, drop / 2);
       c.segments_[s].sole_drop = drop;
+      // A hinged toe's box shares the foot's sole.
+      for (model::JointIndex cj : skeleton.segments()[s].child_joints) {
+        const int toe = skeleton.joint(cj).child.value();
+        if (c.segments_[toe].role != Role::kToe || geoms[toe].empty() || geoms[toe][0].type != "box" || !geoms[toe][0].contact) continue;
+        Geom& t = geoms[toe][0];
+        t.half.z() += drop / 2;
+        t.pos -= t.quat * Eigen::Vector3d(0, 0, drop / 2);
+      }
       fitted = true;
     }
     if (fitted) {

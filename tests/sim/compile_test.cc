@@ -1124,6 +1124,74 @@ TEST(Compile, AFootThatHoversWhereItStandsGetsItsSoleLowered) {
   off["soles"] = "yes";
   EXPECT_THROW(ReadPhysicsOptions(off, "config", true), InputError);
 }
+
+// How far a box geom reaches along the world direction `dir` from `origin`: [nearest, farthest]
+// of its corners, after kinematics in `d`.
+std::pair<double, double> BoxReach(const mjModel* m, const mjData* d, int g, const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) {
+  const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
+  const Eigen::Map<const Eigen::Vector3d> centre(d->geom_xpos + 3 * g), half(m->geom_size + 3 * g);
+  double lo = INFINITY, hi = -INFINITY;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d corner(k & 1 ? half.x() : -half.x(), k & 2 ? half.y() : -half.y(), k & 4 ? half.z() : -half.z());
+    const double along = (centre + R * corner - origin).dot(dir);
+    lo = std::min(lo, along);
+    hi = std::max(hi, along);
+  }
+  return {lo, hi};
+}
+
+TEST(Compile, AnActuatedToeIsABoxOfItsOwnWhereTheFootsBoxEnds) {
+  // The stand's toe joints are 13 cm ahead of its ankles and their tips 6 cm beyond. Welded (the
+  // default), a toe has no contacts and the foot's box runs to the tip. Given a hinge, the foot's
+  // box ends at the toe joint, and the toe is a colliding box from there to the tip, as wide as
+  // the foot and on the same sole.
+  // (The stand's skeleton gives its toes no DoF; here they have three, as in a BVH file.)
+  model::Clip stand = MovedStand(2.0, [](double) { return Eigen::Vector3d::Zero(); });
+  stand.skeleton = EditedSkeleton(stand.skeleton, [](int, model::RawSkeleton::Node* n) {
+    if (n->name.find("ToeBase") != std::string::npos) n->dof = 3;
+  });
+  const model::JointIndex toe_joint = stand.skeleton.FindJoint("LeftToeBase");
+  ASSERT_TRUE(toe_joint.is_valid());
+  const int foot = stand.skeleton.joint(toe_joint).parent.value(), toe = stand.skeleton.joint(toe_joint).child.value();
+  for (const bool hinge : {false, true}) {
+    SCOPED_TRACE(hinge ? "hinged toe" : "welded toe");
+    const CompiledModel c = Compile(stand.skeleton, stand.units, DefaultCharacter(hinge ? "joints: {'*ToeBase': {dof: hinge}}" : ""), DefaultPhysics(), &stand.motion);
+    EXPECT_EQ(c.joints()[toe_joint.value()].count, hinge ? 1 : 0);
+    const mjModel* m = c.model();
+    MjDataPtr d(mj_makeData(m));
+    c.PostureToQpos(stand.motion.frames[30], nullptr, d->qpos);
+    mj_kinematics(m, d.get());
+    model::SkeletonPose pose;
+    model::ForwardKinematics(stand.skeleton, stand.motion.frames[30], &pose);
+    const Eigen::Vector3d ankle = c.ToWorld(pose.segment_positions[foot]), joint = c.ToWorld(pose.segment_positions[toe]);
+    size_t first_end = 0;  // end sites are numbered in segment order
+    for (int s = 0; s < toe; ++s) first_end += stand.skeleton.segments()[s].end_sites.size();
+    const Eigen::Vector3d tip = c.ToWorld(pose.end_site_positions[first_end]);
+    Eigen::Vector3d forward = tip - ankle;
+    forward.z() = 0;
+    forward.normalize();
+    const double to_joint = (joint - ankle).dot(forward), to_tip = (tip - ankle).dot(forward);
+    ASSERT_GT(to_tip - to_joint, 0.05);
+    int foot_box = -1, toe_geom = -1;
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_bodyid[g] == c.segments()[foot].body) foot_box = g;
+      if (m->geom_bodyid[g] == c.segments()[toe].body) toe_geom = g;
+    }
+    ASSERT_GE(foot_box, 0);
+    ASSERT_GE(toe_geom, 0);
+    ASSERT_EQ(m->geom_type[foot_box], mjGEOM_BOX);
+    EXPECT_NEAR(GeomLowestPoint(m, d.get(), foot_box), 0.0, 1e-3);
+    EXPECT_NEAR(BoxReach(m, d.get(), foot_box, ankle, forward).second, hinge ? to_joint : to_tip, 1e-3);
+    EXPECT_EQ(m->geom_contype[toe_geom] != 0, hinge);
+    if (!hinge) continue;
+    ASSERT_EQ(m->geom_type[toe_geom], mjGEOM_BOX);
+    const auto [from, to] = BoxReach(m, d.get(), toe_geom, ankle, forward);
+    EXPECT_NEAR(from, to_joint, 1e-3);
+    EXPECT_NEAR(to, to_tip, 1e-3);
+    EXPECT_NEAR(GeomLowestPoint(m, d.get(), toe_geom), 0.0, 1e-3);
+    EXPECT_DOUBLE_EQ(m->geom_size[3 * toe_geom + 1], m->geom_size[3 * foot_box + 1]);
+  }
+}
 }  // namespace
 }  // namespace charsim::sim
 
