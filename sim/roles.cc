@@ -61,9 +61,12 @@ std::optional<RoleGuess> RoleFromName(const std::string& raw_name) {
     side = low[t] == 'l' ? 1 : -1;
     strip(t, 1);
   } else if (low.size() > 3 && (low[0] == 'l' || low[0] == 'r')) {
-    // lowercase prefixes on known limb words: "lhip", "rknee", "lefttoebase" was handled above
-    static const char* kLimbWords[] = {"hip", "knee", "ankle", "foot", "toe", "shoulder", "elbow", "wrist", "hand",
-                                       "collar", "thigh", "shin", "arm", "forearm", "clavicle", "leg", "uparm", "lowarm"};
+    // lowercase prefixes on known limb words: "lhip", "rknee", "lefttoebase" was handled above;
+    // the bones of CMU's ASF skeleton ("lfemur", "rtibia", "lhumerus", "rradius", "lfingers",
+    // "rthumb") as BVH converters keep them
+    static const char* kLimbWords[] = {"hip",   "knee",  "ankle",  "foot",   "toe",   "shoulder", "elbow", "wrist", "hand",  "collar",
+                                       "thigh", "shin",  "arm",    "forearm", "clavicle", "leg", "uparm", "lowarm", "femur", "tibia",
+                                       "fibula", "calf", "humerus", "radius", "ulna",  "finger", "thumb", "index", "middle", "ring", "pinky"};
     for (const char* w : kLimbWords) {
       if (low.compare(1, std::string::npos, w) == 0 || low.substr(1).rfind(w, 0) == 0) {
         side = low[0] == 'l' ? 1 : -1;

@@ -205,6 +205,13 @@ TEST(Compile, RolesFromCommonNamingConventions) {
       {"Bip01_L_Thigh", Role::kThigh, 1}, {"Bip01_R_Calf", Role::kShin, -1}, {"Bip01_L_UpperArm", Role::kUpperArm, 1},
       {"Bip01_R_Forearm", Role::kForearm, -1}, {"Bip01_L_Clavicle", Role::kClavicle, 1}, {"Bip01_R_Foot", Role::kFoot, -1},
       {"Bip01_L_Toe0", Role::kToe, 1}, {"bip001-r-hand", Role::kHand, -1}, {"Bip01_Spine1", Role::kChest, 0}, {"Bip01_Pelvis", Role::kPelvis, 0},
+      // CMU's ASF bones, as amc-to-BVH converters name them (the thirty-seventh session's unseen
+      // run: "lfemur" had no side, so both thighs shared one side's mass fraction).
+      {"lhipjoint", Role::kPelvis, 1}, {"lfemur", Role::kThigh, 1}, {"rtibia", Role::kShin, -1}, {"lfoot", Role::kFoot, 1},
+      {"rtoes", Role::kToe, -1}, {"lowerback", Role::kSpine, 0}, {"upperback", Role::kChest, 0}, {"thorax", Role::kChest, 0},
+      {"lowerneck", Role::kNeck, 0}, {"rclavicle", Role::kClavicle, -1}, {"lhumerus", Role::kUpperArm, 1}, {"rradius", Role::kForearm, -1},
+      {"lwrist", Role::kHand, 1}, {"rhand", Role::kHand, -1}, {"lfingers", Role::kFinger, 1}, {"rthumb", Role::kFinger, -1},
+      {"radius", Role::kForearm, 0}, {"ring", Role::kFinger, 0},
   };
   for (const Case& k : cases) {
     const auto g = RoleFromName(k.name);
