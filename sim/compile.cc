@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <functional>
@@ -1456,21 +1457,65 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const Role role = static_cast<Role>(r);
     return role == Role::kPelvis || role == Role::kSpine || role == Role::kChest || role == Role::kNeck || role == Role::kHead;
   };
+  // Each group's volume: a role on a side (side 0 for the trunk and head roles, and for limb
+  // segments without a side).
+  auto group_volume = [&](int r, int side) {
+    double vol = 0;
+    for (int s = 0; s < ns; ++s) {
+      if (simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side)) vol += volume[s];
+    }
+    return vol;
+  };
+  // A trunk or head role the skeleton lacks has its share of the body in the segments next to it
+  // (de Leva's fractions are of the whole body): a trunk of pelvis and chest only carries the
+  // spine's 16 % too, a head without a neck the neck's. Before the thirty-seventh session it went
+  // to every segment alike: louise (no spine) had thighs of 11.8 kg instead of 9.8. The
+  // neighbours in turn, the first the skeleton has. The limbs keep their shares as they were: a
+  // foot without a toe given the toe's 0.27 % too made the run track worse (0.0574 / 0.0576 m on
+  // seeds 0 / 1, against 0.0545 / 0.0538) and milad (0.034, against 0.028).
+  std::array<std::array<double, 3>, kNumRoles> fraction{};  // [role][side + 1]
+  for (int r = 0; r < kNumRoles; ++r) {
+    for (int side = -1; side <= 1; ++side) fraction[r][side + 1] = character.roles[r].mass_fraction;
+  }
+  {
+    using R = Role;
+    auto neighbours = [](R r) -> std::vector<R> {
+      switch (r) {
+        case R::kPelvis: return {R::kSpine, R::kChest};
+        case R::kSpine: return {R::kChest, R::kPelvis};
+        case R::kChest: return {R::kSpine, R::kPelvis};
+        case R::kNeck: return {R::kHead, R::kChest};
+        case R::kHead: return {R::kNeck};
+        default: return {};
+      }
+    };
+    for (int r = 0; r < kNumRoles; ++r) {
+      if (!(character.roles[r].mass_fraction > 0)) continue;
+      for (int side = -1; side <= 1; ++side) {
+        if (is_central(r) != (side == 0)) continue;
+        // Limb segments without a side (a skeleton that names no sides) hold the role for both.
+        if (group_volume(r, side) > 0 || (!is_central(r) && group_volume(r, 0) > 0)) continue;
+        for (const R n : neighbours(static_cast<R>(r))) {
+          const int to_side = is_central(static_cast<int>(n)) ? 0 : side;
+          if (group_volume(static_cast<int>(n), to_side) <= 0 || !(character.roles[static_cast<int>(n)].mass_fraction > 0)) continue;
+          fraction[static_cast<int>(n)][to_side + 1] += character.roles[r].mass_fraction;
+          break;
+        }
+      }
+    }
+  }
   for (int r = 0; r < kNumRoles; ++r) {
     for (int side = -1; side <= 1; ++side) {
       auto in_group = [&](int s) {
         return simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side);
       };
       if (is_central(r) && side != 0) continue;
-      double vol = 0;
-      for (int s = 0; s < ns; ++s) {
-        if (in_group(s)) vol += volume[s];
-      }
+      const double vol = group_volume(r, side);
       if (vol <= 0) continue;
-      const double fraction = character.roles[r].mass_fraction;
+      const double share = fraction[r][side + 1];
       for (int s = 0; s < ns; ++s) {
         if (!in_group(s)) continue;
-        mass[s] = fraction > 0 ? fraction * character.mass * volume[s] / vol : character.density * volume[s];
+        mass[s] = share > 0 ? share * character.mass * volume[s] / vol : character.density * volume[s];
       }
     }
   }

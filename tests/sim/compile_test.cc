@@ -9,6 +9,7 @@
 #include <numbers>
 #include <random>
 #include <regex>
+#include <set>
 #include <sstream>
 
 #include "model/bvh.h"
@@ -186,6 +187,33 @@ joints:
   const JointDofs& knee = c.joints()[clip.skeleton.FindJoint("LeftLeg").value()];
   EXPECT_EQ(knee.type, DofType::kHinge);
   EXPECT_NEAR(m->actuator_ctrlrange[2 * knee.actuator_adr + 1], 466, 1e-9);
+}
+
+TEST(Compile, ARoleTheSkeletonLacksHasItsMassInTheSegmentsNextToIt) {
+  // The stand's skeleton has every role. Read with its Spine as a second chest and its Neck as a
+  // second head, it has no spine or neck: their shares of the body go to the chest and the head,
+  // and every other segment weighs what it weighs with them. (Before the thirty-seventh session a lacking role's
+  // share went to every segment alike: a trunk without a spine had heavier legs and arms.)
+  const model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel all = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  const CompiledModel lacking = Compile(clip.skeleton, clip.units,
+                                        DefaultCharacter("joints: {Spine: {role: chest}, Neck: {role: head}}"),
+                                        DefaultPhysics(), &clip.motion);
+  auto mass = [&](const CompiledModel& c, const char* name) { return c.segments()[clip.skeleton.FindSegment(name).value()].mass; };
+  const std::pair<const char*, const char*> merged[] = {{"Spine", "Chest"}, {"Neck", "Head"}};
+  std::set<std::string> in_merged;
+  for (const auto& [a, b] : merged) {
+    EXPECT_NEAR(mass(lacking, a) + mass(lacking, b), mass(all, a) + mass(all, b), 1e-9) << a << " + " << b;
+    in_merged.insert(a);
+    in_merged.insert(b);
+  }
+  for (const model::Segment& seg : clip.skeleton.segments()) {
+    if (!in_merged.contains(seg.name)) {
+      EXPECT_NEAR(mass(lacking, seg.name.c_str()), mass(all, seg.name.c_str()), 1e-9) << seg.name;
+    }
+  }
+  EXPECT_NEAR(lacking.total_mass(), all.total_mass(), 1e-9);
+  EXPECT_EQ(lacking.segments()[clip.skeleton.FindSegment("Spine").value()].role, Role::kChest);
 }
 
 TEST(Compile, RolesFromCommonNamingConventions) {
