@@ -165,8 +165,9 @@ control:
                              #   every sample fell, from a budget of its own; 0: only falls back up
                              #   (0.07 until the thirtieth session: the Mixamo walk's seed 1 drifted to 0.069 m)
     max_lost_backtracks: 40  # per clip: the lost poses' budget
-    lost_backtracks_per_second: 6 # of clip: a longer clip's lost-pose budget, where more than max_lost_backtracks
-                             #   (none until the thirty-first session: CMU 01_01 spent its 40 by 10.5 s)
+    lost_backtracks_per_second: 10 # of clip: a longer clip's lost-pose budget, where more than max_lost_backtracks
+                             #   (none until the thirty-first session: CMU 01_01 spent its 40 by 10.5 s;
+                             #   6 until the thirty-seventh: the unseen PyMO walk spent its 53 by 7.7 s)
     escalate_pose: 0         # m: a window starting where the last window's pose error (lost_pose's
                              #   measure) passed this searches with escalate_samples x the samples; 0: off
     escalate_flight: true    # also a window whose reference is in flight over the window or its look-ahead

@@ -114,7 +114,7 @@ struct SamplingConfig {
   // relative to the root) passes this within the window is backed up as a fall is (m; 0: off).
   double lost_pose = 0.05;
   int max_lost_backtracks = 40;  // per clip, the lost poses' own budget
-  double lost_backtracks_per_second = 6;  // of clip: a long clip's lost-pose budget, where more than max_lost_backtracks
+  double lost_backtracks_per_second = 10;  // of clip: a long clip's lost-pose budget, where more than max_lost_backtracks
   // A window that starts from a state whose window's pose error (as lost_pose's) passed this
   // searches with escalate_samples times the samples (m; 0: off): effort where tracking is hard.
   double escalate_pose = 0;
