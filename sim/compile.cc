@@ -1490,17 +1490,12 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       }
     };
     for (int r = 0; r < kNumRoles; ++r) {
-      if (!(character.roles[r].mass_fraction > 0)) continue;
-      for (int side = -1; side <= 1; ++side) {
-        if (is_central(r) != (side == 0)) continue;
-        // Limb segments without a side (a skeleton that names no sides) hold the role for both.
-        if (group_volume(r, side) > 0 || (!is_central(r) && group_volume(r, 0) > 0)) continue;
-        for (const R n : neighbours(static_cast<R>(r))) {
-          const int to_side = is_central(static_cast<int>(n)) ? 0 : side;
-          if (group_volume(static_cast<int>(n), to_side) <= 0 || !(character.roles[static_cast<int>(n)].mass_fraction > 0)) continue;
-          fraction[static_cast<int>(n)][to_side + 1] += character.roles[r].mass_fraction;
-          break;
-        }
+      if (!is_central(r) || !(character.roles[r].mass_fraction > 0) || group_volume(r, 0) > 0) continue;
+      for (const R n : neighbours(static_cast<R>(r))) {
+        const int to = static_cast<int>(n);
+        if (group_volume(to, 0) <= 0 || !(character.roles[to].mass_fraction > 0)) continue;
+        fraction[to][1] += character.roles[r].mass_fraction;
+        break;
       }
     }
   }
