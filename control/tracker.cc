@@ -42,7 +42,16 @@ int LeadingJumpFrames(const model::Clip& clip) {
   for (int k = 0; k < 3; ++k) {
     const double c = change(k);
     const double next = std::max({change(k + 1), change(k + 2), change(k + 3)});
-    if (c > 20.0 * M_PI / 180.0 && (c > 10.0 * median || c > 5.0 * next)) return k + 1;
+    if (c > 20.0 * M_PI / 180.0 && (c > 10.0 * median || c > 5.0 * next)) {
+      // A blend out of the rest pose can follow the jump: kevinxie4c's walk swings its arms
+      // down 20 degrees a frame for four more frames at 120 Hz (2 400 degrees/s), which started
+      // the body with its limbs whipped. The start is where a frame's change is typical again
+      // (within 4 times the median, or under 5 degrees), at most 0.25 s in.
+      const size_t limit = std::min(f.size() - 2, static_cast<size_t>(std::lround(0.25 / clip.motion.frame_time)));
+      size_t start = k + 1;
+      while (start < limit && change(start) > std::max(4.0 * median, 5.0 * M_PI / 180.0)) ++start;
+      return static_cast<int>(start);
+    }
   }
   return 0;
 }

@@ -336,19 +336,23 @@ TEST(Track, FeedforwardLowersTheAssistedWalkError) {
   EXPECT_LE(ff.report["max_torque_ratio"].get<double>(), 1.0);
 }
 
-// The embedded keyframed walk as 1.5 s of frames at `fps`, after `tpose` rest-pose (T-pose) frames;
-// `spin`: the root turning at that many degrees per frame from the first frame on.
-model::Clip WalkFrames(double fps, int tpose, double spin = 0) {
+// The embedded keyframed walk as 1.5 s of frames at `fps`, after `tpose` rest-pose (T-pose) frames
+// and `blend` frames blending from the rest pose into the walk's first posture; `spin`: the root
+// turning at that many degrees per frame from the first frame on.
+model::Clip WalkFrames(double fps, int tpose, double spin = 0, int blend = 0) {
   model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
   const model::Clip keyed = clip;
   clip.keyframes.reset();
   clip.motion.frame_time = 1.0 / fps;
   clip.motion.frames.clear();
   const int n = static_cast<int>(1.5 * fps);
-  for (int f = 0; f < tpose + n; ++f) {
+  for (int f = 0; f < tpose + blend + n; ++f) {
     model::Posture p;
-    keyed.Sample(std::max(0, f - tpose) / fps, &p);
+    keyed.Sample(std::max(0, f - tpose - blend) / fps, &p);
     if (f < tpose) p.joint_rotations.assign(p.joint_rotations.size(), Eigen::Quaterniond::Identity());
+    if (f >= tpose && f < tpose + blend) {
+      for (Eigen::Quaterniond& q : p.joint_rotations) q = Eigen::Quaterniond::Identity().slerp((f - tpose + 1.0) / (blend + 1.0), q);
+    }
     p.root_orientation = Eigen::AngleAxisd(spin * f * M_PI / 180, Eigen::Vector3d::UnitY()) * p.root_orientation;
     clip.motion.frames.push_back(p);
   }
@@ -369,6 +373,11 @@ TEST(Track, ALeadingTPoseFrameIsSkippedAtAnyFrameRate) {
     }
     EXPECT_EQ(LeadingJumpFrames(WalkFrames(fps, 0, 25)), 0) << fps << " Hz";
   }
+  // At 120 Hz a T-pose frame and a blend of two frames out of it into the walk, its arms swinging
+  // down 27 degrees a frame (kevinxie4c's walk swings them 20-23 a frame for four frames): the
+  // start is after the blend.
+  EXPECT_EQ(LeadingJumpFrames(WalkFrames(120, 1, 0, 2)), 3);
+  EXPECT_EQ(LeadingJumpFrames(WalkFrames(30, 1, 0, 2)), 3);
   // Track starts after the skipped frame and still writes every input frame.
   const model::Clip clip = WalkFrames(30, 1);
   YAML::Node config = DefaultConfig();
