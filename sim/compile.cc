@@ -1380,7 +1380,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       // The span along `forward` from the segment's joint: [-back, ahead].
       Eigen::Vector3d origin = whole.ankle;
       double back = heel, ahead = length;
-      const int toe = hinged_toe_of(foot);
+      const int toe = info.role == Role::kFoot ? hinged_toe_of(foot) : s;  // a toe spans from its own joint
       if (toe >= 0) {
         const Eigen::Vector3d toe_joint = c.ToWorld(fp.segment_positions[toe]);
         const double at = (toe_joint - whole.ankle).dot(forward);
@@ -1459,10 +1459,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   };
   // Each group's volume: a role on a side (side 0 for the trunk and head roles, and for limb
   // segments without a side).
+  auto in_group = [&](int s, int r, int side) {
+    return simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side);
+  };
   auto group_volume = [&](int r, int side) {
     double vol = 0;
     for (int s = 0; s < ns; ++s) {
-      if (simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side)) vol += volume[s];
+      if (in_group(s, r, side)) vol += volume[s];
     }
     return vol;
   };
@@ -1501,15 +1504,12 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   }
   for (int r = 0; r < kNumRoles; ++r) {
     for (int side = -1; side <= 1; ++side) {
-      auto in_group = [&](int s) {
-        return simulated[s] && static_cast<int>(c.segments_[s].role) == r && (is_central(r) || c.segments_[s].side == side);
-      };
       if (is_central(r) && side != 0) continue;
       const double vol = group_volume(r, side);
       if (vol <= 0) continue;
       const double share = fraction[r][side + 1];
       for (int s = 0; s < ns; ++s) {
-        if (!in_group(s)) continue;
+        if (!in_group(s, r, side)) continue;
         mass[s] = share > 0 ? share * character.mass * volume[s] / vol : character.density * volume[s];
       }
     }
