@@ -46,10 +46,14 @@ int LeadingJumpFrames(const model::Clip& clip) {
       // A blend out of the rest pose can follow the jump: kevinxie4c's walk swings its arms
       // down 20 degrees a frame for four more frames at 120 Hz (2 400 degrees/s), which started
       // the body with its limbs whipped. The start is where a frame's change is typical again
-      // (within 4 times the median, or under 5 degrees), at most 0.25 s in.
+      // (within twice the median, or under 5 degrees), at most 0.25 s in. The start's velocity
+      // is its difference to the next frame: the same walk's blend ends in a frame changing 6.1
+      // degrees (2.6 times the median): started there, its 1.5 s head tracked at 0.160 m, one
+      // frame later (1.4 degrees) at 0.049 m. (Four times the median until the thirty-eighth
+      // session.)
       const size_t limit = std::min(f.size() - 2, static_cast<size_t>(std::lround(0.25 / clip.motion.frame_time)));
       size_t start = k + 1;
-      while (start < limit && change(start) > std::max(4.0 * median, 5.0 * M_PI / 180.0)) ++start;
+      while (start < limit && change(start) > std::max(2.0 * median, 5.0 * M_PI / 180.0)) ++start;
       return static_cast<int>(start);
     }
   }

@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <numbers>
 #include <sstream>
@@ -339,7 +340,9 @@ TEST(Track, FeedforwardLowersTheAssistedWalkError) {
 // The embedded keyframed walk as 1.5 s of frames at `fps`, after `tpose` rest-pose (T-pose) frames
 // and `blend` frames blending from the rest pose into the walk's first posture; `spin`: the root
 // turning at that many degrees per frame from the first frame on.
-model::Clip WalkFrames(double fps, int tpose, double spin = 0, int blend = 0) {
+// `blend` frames between the T-pose and the walk, at even steps of the slerp or, `ease_out`, at
+// the steps of 1 - (1 - s)^3, each smaller than the one before.
+model::Clip WalkFrames(double fps, int tpose, double spin = 0, int blend = 0, bool ease_out = false) {
   model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
   const model::Clip keyed = clip;
   clip.keyframes.reset();
@@ -351,7 +354,9 @@ model::Clip WalkFrames(double fps, int tpose, double spin = 0, int blend = 0) {
     keyed.Sample(std::max(0, f - tpose - blend) / fps, &p);
     if (f < tpose) p.joint_rotations.assign(p.joint_rotations.size(), Eigen::Quaterniond::Identity());
     if (f >= tpose && f < tpose + blend) {
-      for (Eigen::Quaterniond& q : p.joint_rotations) q = Eigen::Quaterniond::Identity().slerp((f - tpose + 1.0) / (blend + 1.0), q);
+      const double s = (f - tpose + 1.0) / (blend + 1.0);
+      const double w = ease_out ? 1.0 - std::pow(1.0 - s, 3) : s;
+      for (Eigen::Quaterniond& q : p.joint_rotations) q = Eigen::Quaterniond::Identity().slerp(w, q);
     }
     p.root_orientation = Eigen::AngleAxisd(spin * f * M_PI / 180, Eigen::Vector3d::UnitY()) * p.root_orientation;
     clip.motion.frames.push_back(p);
@@ -378,6 +383,10 @@ TEST(Track, ALeadingTPoseFrameIsSkippedAtAnyFrameRate) {
   // start is after the blend.
   EXPECT_EQ(LeadingJumpFrames(WalkFrames(120, 1, 0, 2)), 3);
   EXPECT_EQ(LeadingJumpFrames(WalkFrames(30, 1, 0, 2)), 3);
+  // A blend easing out (frames 1-3 at 58, 88 and 98 % of the way): frame 2's step to frame 3 is
+  // 11 % of the arms' 81 degrees, about 9 degrees, twice to four times a walk frame's typical
+  // change. The start's velocity is that step (a whip, 1 000 degrees/s): the start is frame 3.
+  EXPECT_EQ(LeadingJumpFrames(WalkFrames(120, 1, 0, 3, true)), 3);
   // Track starts after the skipped frame and still writes every input frame.
   const model::Clip clip = WalkFrames(30, 1);
   YAML::Node config = DefaultConfig();
