@@ -295,7 +295,9 @@ sim::CompiledModel CompileForTrack(const model::Clip& clip, const TrackConfig& t
     if (tc.character.up != "x" && tc.character.up != "y" && tc.character.up != "z") throw InputError("config", 0, "expected character.up x, y or z");
     units.up_axis = tc.character.up[0] - 'x';
   }
-  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), tc.physics, &clip.motion, belt ? &belt->moving : nullptr,
+  sim::PhysicsOptions physics = tc.physics;
+  physics.skipped_frames = tc.skip_leading_jump ? LeadingJumpFrames(clip) : 0;
+  return sim::Compile(clip.skeleton, units, sim::ForClip(tc.character, clip.keyframes.has_value()), physics, &clip.motion, belt ? &belt->moving : nullptr,
                       belt ? &belt->shift : nullptr);
 }
 

@@ -1694,11 +1694,15 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     mj_kinematics(m, data.get());
     lowest = std::min(lowest, LowestContactPoint(m, data.get()));
   };
-  lowest_of(ref);
+  // Frames the tracker skips do not count: kevinxie4c's walk blends out of its rest frame through
+  // frames 6 cm lower than any it simulates, which put the lowest floor 11 cm under its stance
+  // feet (and 13 support boxes under them).
+  const int skipped = has_frames ? std::clamp(physics.skipped_frames, 0, motion->num_frames() - 1) : 0;
+  lowest_of(has_frames ? motion->frames[static_cast<size_t>(skipped)] : ref);
   if (has_frames) {
-    const int n = motion->num_frames();
+    const int n = motion->num_frames() - skipped;
     const int stride = std::max(1, n / 500);
-    for (int f = 0; f < n; f += stride) lowest_of(motion->frames[f]);
+    for (int f = 0; f < n; f += stride) lowest_of(motion->frames[static_cast<size_t>(skipped + f)]);
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   if (physics.floor_at_stance && has_frames && std::isfinite(lowest)) {

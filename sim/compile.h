@@ -74,6 +74,10 @@ struct PhysicsOptions {
   // sim.damping auto: the reader of the tracker's config decides damping_in_controller (the
   // controller for the sampling tracker on its stable PD base, the integrator otherwise).
   bool damping_auto = false;
+  // Leading frames the tracker does not simulate (output.skip_leading_jump: a T-pose frame and a
+  // blend out of it; set by the tracker, not read from the config): the floor's lowest point is
+  // taken from the frames after them.
+  int skipped_frames = 0;
 };
 // sim.timestep "auto": kAutoTimestepSampling, 1/600 s, for the sampling tracker (`sampling`: its cost is rollout physics,
 // half the steps at the same robustness), 1/1200 s otherwise (the stable PD's own factorization

@@ -387,6 +387,15 @@ TEST(Track, ALeadingTPoseFrameIsSkippedAtAnyFrameRate) {
   // 11 % of the arms' 81 degrees, about 9 degrees, twice to four times a walk frame's typical
   // change. The start's velocity is that step (a whip, 1 000 degrees/s): the start is frame 3.
   EXPECT_EQ(LeadingJumpFrames(WalkFrames(120, 1, 0, 3, true)), 3);
+  // The model's floor is that of the frames simulated: the T-pose's straight legs reach lower
+  // than the walk's (the lowest floor of spd, sim.floor auto). (Within 0.1 mm: the shapes are
+  // fitted in the first frame, the T-pose, in one model and not in the other.)
+  const TrackConfig spd = ReadTrackConfig(DefaultConfig());
+  const double walk_floor = PrepareTrack(WalkFrames(120, 0), spd).compiled.ground_shift();
+  EXPECT_NEAR(PrepareTrack(WalkFrames(120, 1), spd).compiled.ground_shift(), walk_floor, 1e-4);
+  TrackConfig counted = spd;
+  counted.skip_leading_jump = false;
+  EXPECT_GT(PrepareTrack(WalkFrames(120, 1), counted).compiled.ground_shift(), walk_floor + 0.005);
   // Track starts after the skipped frame and still writes every input frame.
   const model::Clip clip = WalkFrames(30, 1);
   YAML::Node config = DefaultConfig();

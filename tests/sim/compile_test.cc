@@ -1063,6 +1063,23 @@ TEST(Compile, TheFloorIsWhereARunnersFeetStand) {
   EXPECT_EQ(stance.num_support_cells(), 0);  // the flights' apexes are no platform
 }
 
+TEST(Compile, FramesTheTrackerSkipsDoNotSetTheLowestFloor) {
+  // A stand whose first three frames sink 8 cm (a blend out of a rest frame, which the tracker
+  // skips): counted, they put the lowest floor 8 cm under the standing feet; skipped, the floor
+  // is under the feet as without them.
+  const model::Clip clip = MovedStand(1.5, [](double t) { return t < 2.5 / 60 ? Eigen::Vector3d(0, 0, -0.08) : Eigen::Vector3d::Zero(); });
+  model::Clip rest = clip;
+  rest.motion.frames.erase(rest.motion.frames.begin(), rest.motion.frames.begin() + 3);
+  PhysicsOptions lowest = DefaultPhysics();
+  lowest.floor_at_stance = false;
+  const CompiledModel without = Compile(rest.skeleton, rest.units, DefaultCharacter(), lowest, &rest.motion);
+  const CompiledModel counted = Compile(clip.skeleton, clip.units, DefaultCharacter(), lowest, &clip.motion);
+  lowest.skipped_frames = 3;
+  const CompiledModel skipped = Compile(clip.skeleton, clip.units, DefaultCharacter(), lowest, &clip.motion);
+  EXPECT_NEAR(counted.ground_shift(), without.ground_shift() + 0.08, 1e-9);
+  EXPECT_EQ(skipped.ground_shift(), without.ground_shift());
+}
+
 // The lowest point of each foot's colliding geoms at `p`, by side (left first).
 std::pair<double, double> FeetLows(const CompiledModel& c, const model::Posture& p) {
   MjDataPtr d(mj_makeData(c.model()));
