@@ -1694,10 +1694,13 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     mj_kinematics(m, data.get());
     lowest = std::min(lowest, LowestContactPoint(m, data.get()));
   };
-  // Frames the tracker skips do not count: kevinxie4c's walk blends out of its rest frame through
-  // frames 6 cm lower than any it simulates, which put the lowest floor 11 cm under its stance
-  // feet (and 13 support boxes under them).
-  const int skipped = has_frames ? std::clamp(physics.skipped_frames, 0, motion->num_frames() - 1) : 0;
+  // Frames the tracker skips do not count in the lowest floor: kevinxie4c's walk blends out of its
+  // rest frame through frames 6 cm lower than any it simulates, which put the lowest floor 11 cm
+  // under its stance feet (and 13 support boxes under them). With the floor at the stance the
+  // lowest point is only where the stance floor is measured from, and every frame counts as
+  // before: the floor is the same, and so are its last bits (they moved CMU 12_01's sampling
+  // result from 0.0329 to 0.0293 m).
+  const int skipped = has_frames && !physics.floor_at_stance ? std::clamp(physics.skipped_frames, 0, motion->num_frames() - 1) : 0;
   lowest_of(has_frames ? motion->frames[static_cast<size_t>(skipped)] : ref);
   if (has_frames) {
     const int n = motion->num_frames() - skipped;

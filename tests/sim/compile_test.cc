@@ -1078,6 +1078,13 @@ TEST(Compile, FramesTheTrackerSkipsDoNotSetTheLowestFloor) {
   const CompiledModel skipped = Compile(clip.skeleton, clip.units, DefaultCharacter(), lowest, &clip.motion);
   EXPECT_NEAR(counted.ground_shift(), without.ground_shift() + 0.08, 1e-9);
   EXPECT_EQ(skipped.ground_shift(), without.ground_shift());
+  // The floor at the stance is measured from the lowest point of every frame, as before: the
+  // same bits with or without skipped frames.
+  PhysicsOptions at_stance = DefaultPhysics();
+  at_stance.floor_at_stance = true;
+  const double stance_floor = Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion).ground_shift();
+  at_stance.skipped_frames = 3;
+  EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion).ground_shift(), stance_floor);
 }
 
 // The lowest point of each foot's colliding geoms at `p`, by side (left first).
