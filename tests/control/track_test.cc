@@ -338,10 +338,9 @@ TEST(Track, FeedforwardLowersTheAssistedWalkError) {
 }
 
 // The embedded keyframed walk as 1.5 s of frames at `fps`, after `tpose` rest-pose (T-pose) frames
-// and `blend` frames blending from the rest pose into the walk's first posture; `spin`: the root
-// turning at that many degrees per frame from the first frame on.
-// `blend` frames between the T-pose and the walk, at even steps of the slerp or, `ease_out`, at
-// the steps of 1 - (1 - s)^3, each smaller than the one before.
+// and `blend` frames blending from the rest pose into the walk's first posture (at even steps of
+// the slerp or, `ease_out`, at those of 1 - (1 - s)^3, each smaller than the one before); `spin`:
+// the root turning at that many degrees per frame from the first frame on.
 model::Clip WalkFrames(double fps, int tpose, double spin = 0, int blend = 0, bool ease_out = false) {
   model::Clip clip = model::ReadMotionFile("configs/motions/walk.yaml");
   const model::Clip keyed = clip;
