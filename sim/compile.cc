@@ -1700,12 +1700,14 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   // lowest point is only where the stance floor is measured from, and every frame counts as
   // before: the floor is the same, and so are its last bits (they moved CMU 12_01's sampling
   // result from 0.0329 to 0.0293 m).
-  const int skipped = has_frames && !physics.floor_at_stance ? std::clamp(physics.skipped_frames, 0, motion->num_frames() - 1) : 0;
-  lowest_of(has_frames ? motion->frames[static_cast<size_t>(skipped)] : ref);
+  // (The loop's first frame is the first one counted; without frames, the rest pose.)
   if (has_frames) {
+    const int skipped = physics.floor_at_stance ? 0 : std::clamp(physics.skipped_frames, 0, motion->num_frames() - 1);
     const int n = motion->num_frames() - skipped;
     const int stride = std::max(1, n / 500);
     for (int f = 0; f < n; f += stride) lowest_of(motion->frames[static_cast<size_t>(skipped + f)]);
+  } else {
+    lowest_of(ref);
   }
   if (std::isfinite(lowest)) c.ground_shift_ = -lowest;
   if (physics.floor_at_stance && has_frames && std::isfinite(lowest)) {
