@@ -13,7 +13,10 @@ constexpr double kContactHeight = 0.03, kContactRise = 0.3;
 // GroundContacts' floor: this quantile of the body's lowest point over the window, not its
 // minimum: mocap feet dip a few centimetres into the floor as they strike and push off (the
 // PyMO sample walk's by 3-5 cm, a fifth of the time), and with the dips for the floor a flat
-// stance foot stands too high to count, leaving the dips' moving feet for contacts.
+// stance foot stands too high to count, leaving the dips' moving feet for contacts. Taken over
+// the frames where the lowest foot does not rise or sink (kContactRise), where there are three:
+// a foot whose toes are welded into its box digs the box's toe end into the floor as the heel
+// lifts, 8 cm below the stance in eugene-hanada's in-place loops, for a third of the frames.
 constexpr double kContactFloorQuantile = 0.2;
 // The belt's velocity is averaged over +-kSmoothing s, so that it starts and stops smoothly.
 constexpr double kSmoothing = 0.25;
@@ -36,19 +39,28 @@ std::vector<int> GroundContacts(const MotionSamples& ms, double window_s) {
   const double dt = ms.frame_dt;
   const int w = std::max(1, static_cast<int>(std::lround(window_s / dt)));
   std::vector<int> out(n, -1);
+  // Per sampled frame: the lowest foot geom (-1: none), and whether it holds its height.
+  std::vector<int> lowest(n, -1);
+  std::vector<char> level(n, 0);
+  for (int i = 1; i + 1 < n; ++i) {
+    for (size_t k = 0; k < ms.colliding.size(); ++k) {
+      if (ms.foot[k] && (lowest[i] < 0 || ms.frames[i][k].low < ms.frames[i][lowest[i]].low)) lowest[i] = static_cast<int>(k);
+    }
+    const int k = lowest[i];
+    level[i] = k >= 0 && std::abs(ms.frames[i + 1][k].low - ms.frames[i - 1][k].low) <= 2 * dt * kContactRise;
+  }
   std::vector<double> lows;
   for (int i = 1; i + 1 < n; ++i) {
-    lows.assign(ms.body_low.begin() + std::max(0, i - w), ms.body_low.begin() + std::min(n - 1, i + w) + 1);
+    const int j0 = std::max(0, i - w), j1 = std::min(n - 1, i + w);
+    lows.clear();
+    for (int j = j0; j <= j1; ++j) {
+      if (level[j]) lows.push_back(ms.body_low[j]);
+    }
+    if (lows.size() < 3) lows.assign(ms.body_low.begin() + j0, ms.body_low.begin() + j1 + 1);
     auto q = lows.begin() + static_cast<std::ptrdiff_t>(kContactFloorQuantile * static_cast<double>(lows.size() - 1));
     std::nth_element(lows.begin(), q, lows.end());
     const double floor = *q;
-    int lowest = -1;
-    for (size_t k = 0; k < ms.colliding.size(); ++k) {
-      if (ms.foot[k] && (lowest < 0 || ms.frames[i][k].low < ms.frames[i][lowest].low)) lowest = static_cast<int>(k);
-    }
-    if (lowest < 0) continue;
-    const GeomSample &s = ms.frames[i][lowest], &a = ms.frames[i - 1][lowest], &b = ms.frames[i + 1][lowest];
-    if (s.low <= floor + kContactHeight && std::abs(b.low - a.low) <= 2 * dt * kContactRise) out[i] = lowest;
+    if (level[i] && ms.frames[i][lowest[i]].low <= floor + kContactHeight) out[i] = lowest[i];
   }
   return out;
 }
@@ -135,9 +147,12 @@ Belt InferBelt(const CompiledModel& c, const model::Motion& motion) {
     }
     runs.emplace_back(i, i);
   }
-  // Runs shorter than kBeltMinRun are no belt. One that starts (ends) within kBeltWindow of the
-  // clip's start (end) was moving there already: the estimate needs contacts on both sides.
-  runs.erase(std::remove_if(runs.begin(), runs.end(), [&](const std::pair<int, int>& r) { return (r.second - r.first + 1) * dt < kBeltMinRun; }), runs.end());
+  // Runs shorter than kBeltMinRun are no belt, but for one over the whole clip (an in-place loop).
+  // One that starts (ends) within kBeltWindow of the clip's start (end) was moving there already:
+  // the estimate needs contacts on both sides.
+  runs.erase(std::remove_if(runs.begin(), runs.end(),
+                            [&](const std::pair<int, int>& r) { return (r.second - r.first + 1) * dt < kBeltMinRun && !(r.first == 0 && r.second == n - 1); }),
+             runs.end());
   // A run reaches on, both ways, while the belt moves the same way at kBeltHoldSpeed or more (a
   // treadmill speeding up or slowing down), across up to kBeltWindow where contacts of both
   // speeds mix and do not agree.

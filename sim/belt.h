@@ -26,7 +26,9 @@ namespace charsim::sim {
 // moves the same way at kBeltHoldSpeed or more, agreed on as above, across up to kBeltWindow s
 // where it is not agreed on (a treadmill speeding up or slowing down: louise's belt creeps at
 // 0.2 m/s over 9-10 s, then speeds up to 1 m/s). Deliberate slides (a dance's glide) last less than
-// kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most.
+// kBeltMinRun or change direction, and walking on still ground slides a few cm/s at most. A run
+// over every frame of a clip shorter than kBeltMinRun is a belt as well: an in-place loop (a game
+// engine's walk cycle, whose stance feet slide back at the walk's speed while the root stays).
 inline constexpr double kBeltMinSpeed = 0.5, kBeltWindow = 1.0, kBeltAgreement = 0.6, kBeltMinRun = 3.0;
 inline constexpr double kBeltAccelStep = 0.05;
 inline constexpr double kBeltBridgeTolerance = 0.25, kBeltMaxGap = 3.0, kBeltSameWay = 0.9, kBeltHoldSpeed = 0.15;

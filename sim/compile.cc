@@ -872,6 +872,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
                       const PhysicsOptions& physics, const model::Motion* motion, const std::vector<char>* belt_frames,
                       const std::vector<Eigen::Vector2d>* belt_shift) {
   if (belt_frames && (!motion || belt_frames->size() != motion->frames.size())) belt_frames = nullptr;  // not this motion's
+  // The stance floor and the soles leave out the frames on a moving belt (a treadmill's deck may be
+  // raised), but for a belt under every frame (an in-place loop): that belt is the floor. Without
+  // them the floor fell back to the lowest point, 8 cm under eugene-hanada's loops' stance feet.
+  const std::vector<char>* off_floor =
+      belt_frames && std::all_of(belt_frames->begin(), belt_frames->end(), [](char moving) { return moving != 0; }) ? nullptr : belt_frames;
   CompiledModel c;
   c.skeleton_ = skeleton;
   const int ns = skeleton.num_segments();
@@ -1008,6 +1013,20 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   auto plausible_end = [&](const Eigen::Vector3d& v_file) {
     const double len = c.scale_ * v_file.norm();
     return len > 1e-6 && len <= 0.3 * height_m;
+  };
+  // An end site of segment s, as plausible_end, but for a made-up toe tip: a leaf of a foot whose
+  // end site repeats the leaf's own offset, which is how Blender writes the tail of a leaf bone it
+  // gave its parent's length (eugene-hanada's rigs end Foot -> ToeBase -> Toe_End, and Toe_End's end
+  // site lies another 6.7 cm on: the foot's box ran that far past the toes and dug its end into the
+  // floor as the heel rose, 8 cm below the stance). Hands keep theirs (fair1's HandEnd leaves repeat
+  // too; a hand stands on nothing).
+  auto plausible_end_of = [&](int s, const Eigen::Vector3d& v_file) {
+    if (!plausible_end(v_file)) return false;
+    const model::Segment& seg = skeleton.segments()[s];
+    const Role r = c.segments_[s].role;
+    if (s == 0 || !seg.child_joints.empty() || (r != Role::kFoot && r != Role::kToe)) return true;
+    const Eigen::Vector3d o = skeleton.joint(seg.parent_joint).parent_attachment;
+    return (v_file - o).norm() > 1e-4 * o.norm();
   };
   // A leaf whose end sites all sit at its joint is a point: a helper, mesh or IK bone, or a toe or
   // finger tip joint. Unless it is a hand, foot or head (a body part that is often a leaf), it is
@@ -1217,7 +1236,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       };
       if (t != s) visit(c.ToWorld(pose.segment_positions[t]));
       for (size_t e = 0; e < skeleton.segments()[t].end_sites.size(); ++e) {
-        if (plausible_end(skeleton.segments()[t].end_sites[e].offset)) visit(c.ToWorld(pose.end_site_positions[end_site_base[t] + e]));
+        if (plausible_end_of(t, skeleton.segments()[t].end_sites[e].offset)) visit(c.ToWorld(pose.end_site_positions[end_site_base[t] + e]));
       }
       for (model::JointIndex cj : skeleton.segments()[t].child_joints) stack.push_back(skeleton.joint(cj).child.value());
     }
@@ -1341,7 +1360,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     const bool moving_child = std::any_of(seg.child_joints.begin(), seg.child_joints.end(),
                                           [&](model::JointIndex cj) { return !welded_leaf[skeleton.joint(cj).child.value()]; });
     // Attachments (a face rig) are spanned only when nothing else is (a head without an end site).
-    const bool other_end = moving_child || std::any_of(seg.end_sites.begin(), seg.end_sites.end(), [&](const model::EndSite& e) { return plausible_end(e.offset); });
+    const bool other_end = moving_child || std::any_of(seg.end_sites.begin(), seg.end_sites.end(), [&](const model::EndSite& e) { return plausible_end_of(s, e.offset); });
     std::vector<Eigen::Vector3d> ends;
     for (model::JointIndex cj : seg.child_joints) {
       const int child = skeleton.joint(cj).child.value();
@@ -1350,7 +1369,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       if (v.norm() > 1e-6) ends.push_back(v);
     }
     for (const model::EndSite& e : seg.end_sites) {
-      if (plausible_end(e.offset)) ends.push_back(local(e.offset));
+      if (plausible_end_of(s, e.offset)) ends.push_back(local(e.offset));
     }
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     for (const auto& e : ends) mean += e;
@@ -1716,7 +1735,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     MotionSamples ms = SampleMotion(c, *motion);
     for (const double window : {kStillWindow, kStillWindow / 2, kStillWindow / 4}) {
       ms.still_window = StillWindow(ms, window);
-      const double floor = FloorFromStances(StandingHeights(ms, belt_frames), static_cast<int>(ms.frames.size()));
+      const double floor = FloorFromStances(StandingHeights(ms, off_floor), static_cast<int>(ms.frames.size()));
       if (!std::isfinite(floor)) continue;
       c.ground_shift_ -= floor;
       break;
@@ -1733,7 +1752,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
     bool fitted = false;
     for (int s = 0; s < ns; ++s) {
       if (c.segments_[s].role != Role::kFoot || c.segments_[s].body < 0 || geoms[s].empty() || geoms[s][0].type != "box") continue;
-      const double hover = SoleHover(ms, m, c.segments_[s].body, belt_frames);
+      const double hover = SoleHover(ms, m, c.segments_[s].body, off_floor);
       if (!(hover > kSoleTolerance)) continue;
       const double drop = std::min(hover, kSoleMaxDrop);
       Geom& g = geoms[s][0];

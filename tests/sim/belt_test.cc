@@ -182,6 +182,46 @@ TEST(Belt, FeetDippingIntoTheFloorAsTheyMoveAreNoBelt) {
   EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
 }
 
+TEST(Belt, AnInPlaceLoopShorterThanTheMinimumRunIsOnABelt) {
+  // A game engine's walk cycle in place, 1.2 s long: the feet slide back at 1.2 m/s from its
+  // first frame to its last. Its run is shorter than kBeltMinRun, but it is the whole clip.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  const model::Clip loop = MovedStand(c, 1.2, [](double t) { return Eigen::Vector3d(-1.2 * t, 0, 0); });
+  const Belt belt = InferBelt(c, loop.motion);
+  ASSERT_TRUE(belt.found());
+  EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
+  EXPECT_TRUE(std::all_of(belt.moving.begin(), belt.moving.end(), [](char m) { return m != 0; }));
+  // Off the belt the feet stand still.
+  model::Motion off = loop.motion;
+  ShiftRoots(c, belt, +1, &off);
+  EXPECT_LT((RootXY(c, off, 54) - RootXY(c, off, 18)).norm(), 0.02);  // 0.3 s to 0.9 s
+  // A 1.5 s glide after a still second, 2.5 s in all: shorter than kBeltMinRun and not the whole
+  // clip, no belt.
+  EXPECT_FALSE(InferBelt(c, MovedStand(c, 2.5, [](double t) { return Eigen::Vector3d(-1.2 * std::max(0.0, t - 1.0), 0, 0); }).motion).found());
+}
+
+TEST(Belt, FeetDippingForAThirdOfTheTimeDoNotHideTheStance) {
+  // On a belt at 1.2 m/s, every 0.6 s the body lurches 15 cm forward in 0.25 s, sinking 8 cm as it
+  // goes (a foot box whose welded toes dig into the floor as the heel lifts: eugene-hanada's
+  // in-place loops dip 8 cm for a third of their frames). The dips' bottoms stand still in the
+  // world. Over all frames, the contacts' floor is in the dips, the stance stands too high over
+  // it to count, and the dips' still bottoms are no belt; over the frames where the lowest foot
+  // holds its height, the floor is the stance's, and the stance slides with the belt.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  auto travel = [](double t) {
+    const double period = 0.6, dip = 0.25;
+    const double k = std::floor(t / period), u = std::clamp((t - k * period) / dip, 0.0, 1.0);
+    const double lurch = 0.15 * (k + u - std::sin(2 * M_PI * u) / (2 * M_PI));
+    return Eigen::Vector3d(-1.2 * t + lurch, 0, -0.08 * std::pow(std::sin(M_PI * u), 2));
+  };
+  const Belt belt = InferBelt(c, MovedStand(c, 5.0, travel).motion);
+  ASSERT_TRUE(belt.found());
+  EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
+  EXPECT_NEAR((belt.At(4.0) - belt.At(1.0)).x(), 3.6, 0.1);
+}
+
 TEST(Belt, NoBeltUnderTheShippedMotions) {
   // The walk's stance feet stay where they were put down, as a walk over still ground does.
   for (const char* name : {"stand", "squat", "wave", "walk"}) {

@@ -18,6 +18,7 @@
 #include "model/keyframe_io.h"
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
+#include "sim/belt.h"
 #include "sim/compile.h"
 #include "sim/samples.h"
 #include "tests/test_support.h"
@@ -1087,6 +1088,35 @@ TEST(Compile, FramesTheTrackerSkipsDoNotSetTheLowestFloor) {
   EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), at_stance, &clip.motion).ground_shift(), stance_floor);
 }
 
+TEST(Compile, ABeltUnderEveryFrameIsWhereTheStanceFloorIsMeasured) {
+  // An in-place loop on a belt at 1.2 m/s, taken off it: every frame is on the belt. The feet
+  // stand 4 cm above the floor but for a 0.1 s dip of 6 cm (a toe digging in). Frames on a moving
+  // belt do not count for the stance floor (a treadmill's deck may be raised), which here would
+  // leave none, and the floor would be the dip's bottom; a belt under every frame is the floor.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  PhysicsOptions at_stance = DefaultPhysics();
+  at_stance.floor_at_stance = true;
+  const CompiledModel c = Compile(stand.skeleton, stand.units, DefaultCharacter(), at_stance, &stand.motion);
+  const model::Clip on_belt = MovedStand(1.5, [](double t) { return Eigen::Vector3d(-1.2 * t, 0, t > 0.7 && t < 0.8 ? -0.02 : 0.04); });
+  const Belt belt = InferBelt(c, on_belt.motion);
+  ASSERT_TRUE(belt.found());
+  ASSERT_TRUE(std::all_of(belt.moving.begin(), belt.moving.end(), [](char m) { return m != 0; }));
+  model::Clip off = on_belt;
+  ShiftRoots(c, belt, +1, &off.motion);
+  const CompiledModel with = Compile(off.skeleton, off.units, DefaultCharacter(), at_stance, &off.motion, &belt.moving);
+  const CompiledModel without = Compile(off.skeleton, off.units, DefaultCharacter(), at_stance, &off.motion);
+  PhysicsOptions lowest = DefaultPhysics();
+  lowest.floor_at_stance = false;
+  const CompiledModel dips = Compile(off.skeleton, off.units, DefaultCharacter(), lowest, &off.motion);
+  EXPECT_NEAR(without.ground_shift(), dips.ground_shift() - 0.06, 1e-3);
+  EXPECT_EQ(with.ground_shift(), without.ground_shift());
+  // A belt that stops for a frame leaves that frame to measure on: too few standing frames, the
+  // lowest point is the floor.
+  std::vector<char> all_but_one = belt.moving;
+  all_but_one[45] = 0;
+  EXPECT_EQ(Compile(off.skeleton, off.units, DefaultCharacter(), at_stance, &off.motion, &all_but_one).ground_shift(), dips.ground_shift());
+}
+
 // The lowest point of each foot's colliding geoms at `p`, by side (left first).
 std::pair<double, double> FeetLows(const CompiledModel& c, const model::Posture& p) {
   MjDataPtr d(mj_makeData(c.model()));
@@ -1114,6 +1144,63 @@ std::pair<Eigen::Vector3d, Eigen::Vector3d> FootBoxes(const CompiledModel& c) {
     }
   }
   return {half[0], half[1]};
+}
+
+TEST(Compile, AToeTipThatRepeatsItsJointsOffsetIsNotTheFootsEnd) {
+  // Blender writes a leaf bone's end site as the bone's own offset again: a foot that ends
+  // Foot -> ToeBase -> Toe_End, with Toe_End's end site another 7 cm on past the toe tip. The foot's
+  // box ends at the toe tip, as for the same rig whose end site sits at the tip; a real end site
+  // 3 cm on (not a repeat) still lengthens it.
+  auto rig = [](const std::string& end_site) {
+    return ClipFromText(R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 95 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT LeftUpLeg
+  {
+    OFFSET 10 -5 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT LeftLeg
+    {
+      OFFSET 0 -42 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftFoot
+      {
+        OFFSET 0 -40 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        JOINT LeftToeBase
+        {
+          OFFSET 0 -8 12
+          CHANNELS 3 Zrotation Xrotation Yrotation
+          JOINT LeftToe_End
+          {
+            OFFSET 0 0 7
+            CHANNELS 3 Zrotation Xrotation Yrotation
+            End Site
+            {
+              OFFSET )" + end_site + R"(
+            }
+          }
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.1
+0 95 0 0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0
+0 95 0 0 0 0  0 0 0  0 0 0  0 0 0  0 0 0  0 0 0
+)",
+                        "toes.bvh");
+  };
+  const Eigen::Vector3d repeated = FootBoxes(CompileFrames(rig("0 0 7"))).first, at_tip = FootBoxes(CompileFrames(rig("0 0 0"))).first,
+                        beyond = FootBoxes(CompileFrames(rig("0 0 3"))).first;
+  ASSERT_GT(at_tip.norm(), 0.0);
+  EXPECT_EQ(repeated, at_tip);
+  // The box's length goes with the ankle's distance to the tip along the floor: 19 cm, 22 cm.
+  EXPECT_NEAR(beyond.maxCoeff() / at_tip.maxCoeff(), 22.0 / 19.0, 1e-3);
 }
 
 TEST(Compile, AFootIsBoxedInAPoseItStandsStillIn) {
