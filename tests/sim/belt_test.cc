@@ -26,6 +26,14 @@ Eigen::Vector2d RootXY(const CompiledModel& c, const model::Motion& m, int k) { 
 
 using testing::MovedStand;
 
+// Every `period` s the body lurches `step` m along +x in `dip` s, sinking `depth` m as it goes.
+std::function<Eigen::Vector3d(double)> Lurches(double period, double dip, double step, double depth) {
+  return [=](double t) {
+    const double k = std::floor(t / period), u = std::clamp((t - k * period) / dip, 0.0, 1.0);
+    return Eigen::Vector3d(step * (k + u - std::sin(2 * M_PI * u) / (2 * M_PI)), 0, -depth * std::pow(std::sin(M_PI * u), 2));
+  };
+}
+
 TEST(Belt, ABodyCarriedByABeltIsTakenOffIt) {
   // Standing on a belt that runs at 1.2 m/s along -x for 5 s: the feet slide with it.
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
@@ -167,12 +175,7 @@ TEST(Belt, FeetDippingIntoTheFloorAsTheyMoveAreNoBelt) {
   // only their bottoms, moving, for contacts: a belt at 1.6 m/s.
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
-  auto lurches = [](double t) {
-    const double period = 0.5, dip = 0.15;
-    const double k = std::floor(t / period), u = std::clamp((t - k * period) / dip, 0.0, 1.0);
-    const double x = 0.12 * (k + u - std::sin(2 * M_PI * u) / (2 * M_PI)), z = -0.04 * std::pow(std::sin(M_PI * u), 2);
-    return Eigen::Vector3d(x, 0, z);
-  };
+  const auto lurches = Lurches(0.5, 0.15, 0.12, 0.04);
   const model::Clip clip = MovedStand(c, 6.0, lurches);
   EXPECT_FALSE(InferBelt(c, clip.motion).found());
   // The same lurches, 4 cm over a belt that carries the feet back at 1.2 m/s: the belt is found.
@@ -210,12 +213,8 @@ TEST(Belt, FeetDippingForAThirdOfTheTimeDoNotHideTheStance) {
   // holds its height, the floor is the stance's, and the stance slides with the belt.
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel c = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
-  auto travel = [](double t) {
-    const double period = 0.6, dip = 0.25;
-    const double k = std::floor(t / period), u = std::clamp((t - k * period) / dip, 0.0, 1.0);
-    const double lurch = 0.15 * (k + u - std::sin(2 * M_PI * u) / (2 * M_PI));
-    return Eigen::Vector3d(-1.2 * t + lurch, 0, -0.08 * std::pow(std::sin(M_PI * u), 2));
-  };
+  const auto lurches = Lurches(0.6, 0.25, 0.15, 0.08);
+  auto travel = [&](double t) -> Eigen::Vector3d { return lurches(t) + Eigen::Vector3d(-1.2 * t, 0, 0); };
   const Belt belt = InferBelt(c, MovedStand(c, 5.0, travel).motion);
   ASSERT_TRUE(belt.found());
   EXPECT_NEAR(belt.speed_m_s, 1.2, 0.05);
