@@ -21,6 +21,7 @@
 #include "sim/belt.h"
 #include "sim/compile.h"
 #include "sim/samples.h"
+#include "tests/sim_test_support.h"
 #include "tests/test_support.h"
 
 namespace charsim::sim {
@@ -28,6 +29,7 @@ namespace {
 
 using charsim::testing::NearVector;
 using charsim::testing::SameRotation;
+using charsim::testing::MovedStand;
 
 CharacterConfig DefaultCharacter(const std::string& overlay = "") {
   YAML::Node config = DefaultConfig();
@@ -873,21 +875,6 @@ model::Skeleton EditedSkeleton(const model::Skeleton& skeleton, const std::funct
     raw.nodes.push_back(n);
   }
   return model::Skeleton::Build(raw);
-}
-
-model::Clip MovedStand(double seconds, const std::function<Eigen::Vector3d(double)>& world_offset) {
-  model::Clip clip = model::ReadMotionFile("configs/motions/stand.yaml");
-  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
-  const model::Posture base = clip.motion.frames.front();
-  clip.keyframes.reset();
-  clip.motion.frame_time = 1.0 / 60;
-  clip.motion.frames.clear();
-  for (int k = 0; k <= static_cast<int>(seconds * 60); ++k) {
-    model::Posture p = base;
-    p.root_position += c.R_WF().transpose() * world_offset(k / 60.0) / c.scale();
-    clip.motion.frames.push_back(p);
-  }
-  return clip;
 }
 
 TEST(Compile, SupportsGoWhereTheMotionStandsStillAboveTheFloor) {
