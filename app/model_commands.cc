@@ -51,6 +51,9 @@ int RunInfo(const InfoOptions& o) {
   j["height_m"] = clip.units.height * clip.units.metres_per_unit;
   j["translation_scale"] = clip.units.translation_scale;
   j["keyframes"] = clip.keyframes ? static_cast<int>(clip.keyframes->keys.size()) : 0;
+  const model::KeySpacing keys = clip.keyframes ? model::KeySpacing{} : model::DetectKeySpacing(clip.motion);
+  j["key_period_frames"] = keys.period;
+  j["key_phase_frame"] = keys.phase;
   j["warnings"] = clip.warnings;
   nlohmann::ordered_json names = nlohmann::json::array();
   for (const model::Joint& jt : sk.joints()) names.push_back({{"name", jt.name}, {"dof", jt.dof}});
@@ -61,11 +64,14 @@ int RunInfo(const InfoOptions& o) {
   }
   std::cout << fmt::format(
       "{}\n  segments {}  joints {}  DoF {} (6 root + {})  end sites {}  channels {}\n"
-      "  frames {}  frame time {} s ({:.3f} Hz)  duration {:.3f} s{}\n"
+      "  frames {}  frame time {} s ({:.3f} Hz)  duration {:.3f} s{}{}\n"
       "  unit {} ({}, {} m/unit)  up {}  standing height {:.4g} units = {:.3f} m{}\n",
       o.input, sk.num_segments(), sk.num_joints(), sk.num_dofs() + 6, sk.num_dofs(), sk.num_end_sites(),
       clip.layout.num_channels(), frames, clip.motion.frame_time, fps, clip.duration(),
-      clip.keyframes ? fmt::format("  ({} keyframes)", clip.keyframes->keys.size()) : "", clip.units.name,
+      clip.keyframes ? fmt::format("  ({} keyframes)", clip.keyframes->keys.size()) : "",
+      keys.period > 1 ? fmt::format("\n  keyed at {:.4g} Hz: a key every {} frames from frame {}, linear in-betweens", fps / keys.period, keys.period, keys.phase)
+                      : "",
+      clip.units.name,
       clip.units.detected ? "detected" : "given", clip.units.metres_per_unit,
       static_cast<char>('x' + clip.units.up_axis), clip.units.height,
       clip.units.height * clip.units.metres_per_unit,

@@ -92,6 +92,66 @@ void KeyframeMotion::Sample(double t, Posture* out) const {
   }
 }
 
+namespace {
+
+// The rotation vector (axis times angle, rad) of the turn from `a` to `b`, in a's frame, on the
+// shortest arc.
+Eigen::Vector3d TurnBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
+  Eigen::Quaterniond r = a.conjugate() * b;
+  if (r.w() < 0) r.coeffs() = -r.coeffs();
+  const double s = r.vec().norm();
+  if (s < 1e-12) return 2.0 * r.vec();
+  return (2.0 * std::atan2(s, r.w()) / s) * r.vec();
+}
+
+}  // namespace
+
+KeySpacing DetectKeySpacing(const Motion& motion) {
+  constexpr int kMaxPeriod = 8;
+  constexpr int kMinKeys = 3;
+  constexpr double kKeyShare = 0.8;
+  const int n = motion.num_frames();
+  if (n < 3) return {};
+  const size_t joints = motion.frames.front().joint_rotations.size();
+  // bend[k]: at frame k (1 .. n-2), the summed change of the rotations' per-step turns.
+  std::vector<double> bend(n, 0.0);
+  std::vector<Eigen::Vector3d> before(joints + 1), after(joints + 1);
+  auto turns = [&](int k, std::vector<Eigen::Vector3d>* out) {
+    const Posture& a = motion.frames[k];
+    const Posture& b = motion.frames[k + 1];
+    (*out)[0] = TurnBetween(a.root_orientation, b.root_orientation);
+    for (size_t j = 0; j < joints && j < a.joint_rotations.size() && j < b.joint_rotations.size(); ++j) {
+      (*out)[j + 1] = TurnBetween(a.joint_rotations[j], b.joint_rotations[j]);
+    }
+  };
+  turns(0, &before);
+  double total = 0.0;
+  for (int k = 1; k + 1 < n; ++k) {
+    turns(k, &after);
+    for (size_t j = 0; j <= joints; ++j) bend[k] += (after[j] - before[j]).norm();
+    total += bend[k];
+    std::swap(before, after);
+  }
+  if (!(total > 1e-9)) return {};
+  for (int period = kMaxPeriod; period >= 2; --period) {
+    for (int phase = 0; phase < period; ++phase) {
+      double on_keys = 0.0;
+      int keys = 0;
+      for (int k = phase; k + 1 < n; k += period) {
+        if (k < 1) continue;
+        on_keys += bend[k];
+        ++keys;
+      }
+      if (keys < kMinKeys || on_keys < kKeyShare * total) continue;
+      // Most keys bend (a twice finer grid on these keys would have every other one straight).
+      int bending = 0;
+      for (int k = phase; k + 1 < n; k += period) bending += k >= 1 && bend[k] > 0.05 * on_keys / keys;
+      if (bending >= kMinKeys && 2 * bending > keys) return {period, phase};
+    }
+  }
+  return {};
+}
+
 Motion KeyframeMotion::ToMotion(double frame_time) const {
   Motion m;
   m.frame_time = frame_time;

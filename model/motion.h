@@ -26,6 +26,22 @@ struct Motion {
   void Sample(double t, Posture* out) const;
 };
 
+// Where a motion's real samples lie among its frames. A capture solved or keyed at 30 Hz and
+// written at 120 Hz has a key every 4th frame and, between keys, frames on the straight line
+// (the slerp) from one key to the next: its velocity is a step at every key and constant
+// between. `period` 1: every frame is a sample of its own.
+struct KeySpacing {
+  int period = 1;  // frames from one key to the next
+  int phase = 0;   // the first key's frame, in [0, period)
+};
+
+// Finds the key spacing of `motion`: the largest period from 2 to 8 (and its phase) whose keys
+// carry at least 80 % of the motion's bending (the change of each rotation's per-frame turn, the
+// root's and every joint's, summed) and more than half of which bend. In-betweens do not bend; a
+// captured motion bends at every frame, about 1 / period of it on any one phase. Needs 3 bending
+// keys inside the motion; a still motion, or one too short to tell, is period 1.
+KeySpacing DetectKeySpacing(const Motion& motion);
+
 // How a keyframed root position is interpolated between keys.
 enum class RootInterpolation { kLinear, kCatmullRom };
 

@@ -60,6 +60,14 @@ TEST(Cli, ConvertInfoPositionsAndRefusingToOverwriteTheInput) {
   ASSERT_EQ(RunCommand(Cli() + " convert " + dir.file("wave.bvh") + " " + dir.file("wave60.bvh") + " --fps 60 --rotation-order XYZ", &out), 0) << out;
   ASSERT_EQ(RunCommand(Cli() + " info --json " + dir.file("wave60.bvh"), &out), 0);
   EXPECT_NE(out.find("\"frames\": 241"), std::string::npos) << out;
+  // Resampling keeps rotations on their slerps: the 30 Hz walk written at 120 Hz has a key every
+  // 4th frame and straight in-betweens, which info tells; its 30 Hz frames are all keys.
+  ASSERT_EQ(RunCommand(Cli() + " convert configs/motions/walk.yaml " + dir.file("walk.bvh"), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " convert " + dir.file("walk.bvh") + " " + dir.file("walk120.bvh") + " --fps 120", &out), 0) << out;
+  ASSERT_EQ(RunCommand(Cli() + " info --json " + dir.file("walk.bvh"), &out), 0);
+  EXPECT_NE(out.find("\"key_period_frames\": 1,"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Cli() + " info " + dir.file("walk120.bvh"), &out), 0);
+  EXPECT_NE(out.find("keyed at 30 Hz: a key every 4 frames from frame 0, linear in-betweens"), std::string::npos) << out;
   ASSERT_EQ(RunCommand(Cli() + " positions " + dir.file("wave.bvh") + " -o " + dir.file("p.csv"), &out), 0) << out;
   const std::string csv = charsim::testing::ReadText(dir.file("p.csv"));
   EXPECT_EQ(csv.substr(0, csv.find('\n')), "frame,time,joint,x,y,z");

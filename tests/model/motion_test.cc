@@ -78,5 +78,47 @@ TEST(Motion, ToMotionSamplesAtTheFrameTime) {
   EXPECT_NEAR(m.frames[4].root_position.x(), 1.0, 0);
 }
 
+// A swing of one joint and the root, sampled every frame at `rate` (a capture), or keyed every
+// `period`-th frame from `phase` with slerped in-betweens (a slower solve written at `rate`).
+Motion Swing(double rate, int frames, int period = 1, int phase = 0) {
+  auto pose = [&](double t) {
+    Posture p = Make(0.3 * t, 0.8 * std::sin(2 * std::numbers::pi * 1.3 * t));
+    p.root_orientation = Eigen::AngleAxisd(0.4 * std::sin(2 * std::numbers::pi * 0.7 * t), Eigen::Vector3d::UnitY());
+    return p;
+  };
+  Motion m;
+  m.frame_time = 1.0 / rate;
+  for (int k = 0; k < frames; ++k) {
+    const int key = k - ((k - phase) % period + period) % period;  // the key at or before k
+    const double s = static_cast<double>(k - key) / period;
+    Posture p;
+    BlendPostures(pose(key / rate), pose((key + period) / rate), s, &p);
+    m.frames.push_back(p);
+  }
+  return m;
+}
+
+TEST(Motion, KeySpacingFindsInBetweenFrames) {
+  for (const auto& [period, phase] : std::vector<std::pair<int, int>>{{4, 0}, {4, 3}, {2, 1}, {3, 0}, {8, 5}}) {
+    const KeySpacing keys = DetectKeySpacing(Swing(120, 80, period, phase));
+    EXPECT_EQ(keys.period, period) << period << " " << phase;
+    EXPECT_EQ(keys.phase, phase) << period << " " << phase;
+  }
+  // A capture bends at every frame; so do its frames with a little noise added to one key's
+  // in-betweens: their bending is no longer on the keys alone.
+  EXPECT_EQ(DetectKeySpacing(Swing(120, 80)).period, 1);
+  EXPECT_EQ(DetectKeySpacing(Swing(30, 40)).period, 1);
+  Motion noisy = Swing(120, 80, 4);
+  for (int k = 1; k < 80; k += 2) noisy.frames[k].joint_rotations[0] *= Eigen::Quaterniond(Eigen::AngleAxisd(0.01 * (k % 3 - 1), Eigen::Vector3d::UnitX()));
+  EXPECT_EQ(DetectKeySpacing(noisy).period, 1);
+  // Too few keys to tell (fewer than 3 inside the motion), a still motion, one frame.
+  EXPECT_EQ(DetectKeySpacing(Swing(120, 12, 4)).period, 1);
+  Motion still;
+  still.frames.assign(20, Make(1, 0.5));
+  EXPECT_EQ(DetectKeySpacing(still).period, 1);
+  still.frames.resize(1);
+  EXPECT_EQ(DetectKeySpacing(still).period, 1);
+}
+
 }  // namespace
 }  // namespace charsim::model
