@@ -104,14 +104,14 @@ TEST(Motion, KeySpacingFindsInBetweenFrames) {
     EXPECT_EQ(keys.period, period) << period << " " << phase;
     EXPECT_EQ(keys.phase, phase) << period << " " << phase;
   }
-  // A capture bends at every frame; so do its frames with a little noise added to one key's
-  // in-betweens: their bending is no longer on the keys alone.
+  // A capture bends at every frame; so does a keyed motion with a little jitter (up to 0.01 rad)
+  // on every other frame: its bending is no longer on the keys alone.
   EXPECT_EQ(DetectKeySpacing(Swing(120, 80)).period, 1);
   EXPECT_EQ(DetectKeySpacing(Swing(30, 40)).period, 1);
   Motion noisy = Swing(120, 80, 4);
   for (int k = 1; k < 80; k += 2) noisy.frames[k].joint_rotations[0] *= Eigen::Quaterniond(Eigen::AngleAxisd(0.01 * (k % 3 - 1), Eigen::Vector3d::UnitX()));
   EXPECT_EQ(DetectKeySpacing(noisy).period, 1);
-  // Too few keys to tell (fewer than 3 inside the motion), a still motion, one frame.
+  // Too few keys to tell (2 inside the motion), a still motion, one frame.
   EXPECT_EQ(DetectKeySpacing(Swing(120, 12, 4)).period, 1);
   Motion still;
   still.frames.assign(20, Make(1, 0.5));
