@@ -4,6 +4,8 @@
 #include <cassert>
 #include <cmath>
 
+#include "model/rotation.h"
+
 namespace charsim::model {
 namespace {
 
@@ -92,20 +94,6 @@ void KeyframeMotion::Sample(double t, Posture* out) const {
   }
 }
 
-namespace {
-
-// The rotation vector (axis times angle, rad) of the turn from `a` to `b`, in a's frame, on the
-// shortest arc.
-Eigen::Vector3d TurnBetween(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  Eigen::Quaterniond r = a.conjugate() * b;
-  if (r.w() < 0) r.coeffs() = -r.coeffs();
-  const double s = r.vec().norm();
-  if (s < 1e-12) return 2.0 * r.vec();
-  return (2.0 * std::atan2(s, r.w()) / s) * r.vec();
-}
-
-}  // namespace
-
 KeySpacing DetectKeySpacing(const Motion& motion) {
   constexpr int kMaxPeriod = 8;
   constexpr int kMinKeys = 3;
@@ -119,9 +107,9 @@ KeySpacing DetectKeySpacing(const Motion& motion) {
   auto turns = [&](int k, std::vector<Eigen::Vector3d>* out) {
     const Posture& a = motion.frames[k];
     const Posture& b = motion.frames[k + 1];
-    (*out)[0] = TurnBetween(a.root_orientation, b.root_orientation);
+    (*out)[0] = QuaternionToRotationVector(a.root_orientation.conjugate() * b.root_orientation);
     for (size_t j = 0; j < joints && j < a.joint_rotations.size() && j < b.joint_rotations.size(); ++j) {
-      (*out)[j + 1] = TurnBetween(a.joint_rotations[j], b.joint_rotations[j]);
+      (*out)[j + 1] = QuaternionToRotationVector(a.joint_rotations[j].conjugate() * b.joint_rotations[j]);
     }
   };
   turns(0, &before);
