@@ -264,6 +264,12 @@ void InitialState(const mjModel* m, const RefStep& ref, mjData* d) {
   mj_forward(m, d);
 }
 
+void OffsetStartVelocity(const mjModel* m, const double offset[3], mjData* d) {
+  if ((offset[0] == 0 && offset[1] == 0 && offset[2] == 0) || m->njnt == 0 || m->jnt_type[0] != mjJNT_FREE) return;
+  for (int k = 0; k < 3; ++k) d->qvel[k] += offset[k];
+  mj_forward(m, d);
+}
+
 Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc)
     : m_(compiled.model()), compiled_(&compiled), config_(tc) {
   const mjModel* m = m_;

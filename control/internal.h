@@ -174,6 +174,9 @@ bool RootDrifted(const mjData* d, const RefStep& ref, double drift);
 // The initial state: the reference's first control step, velocities from it, lowered onto the
 // ground when it hovers less than kStartDropMax above it or sinks into it, mj_forward.
 void InitialState(const mjModel* m, const RefStep& ref, mjData* d);
+// Adds `offset` (world, m/s) to the initial state's root linear velocity and runs mj_forward again
+// (control.sampling.sigma_start_velocity); a zero offset changes nothing.
+void OffsetStartVelocity(const mjModel* m, const double offset[3], mjData* d);
 
 // The inputs of the next mj_step (time, qpos, qvel, act, warm start, controls, applied forces,
 // mocap, warnings): copying these instead of the whole mjData (whose 12 MB stack mj_copyData

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <functional>
 #include <chrono>
@@ -106,6 +107,8 @@ struct Search {
   std::vector<double> sigma;  // per corrected DoF
   std::vector<int> effector_bodies, foot_geoms, foot_bodies;
   double total_mass = 1;
+  // The spread of the first window's moves of the start's root velocity (m/s; 0: none).
+  double start_sigma = 0;
 
   // Whether the reference is in flight at `ref` (control.sampling.escalate_flight): no foot geom
   // within kHoldHeight of the ground, and its centre of mass falling at kFlightAccel of gravity or
@@ -302,9 +305,13 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     double local = 0;          // its sample's largest pose error within the window (escalate_pose)
     double world_error = 0;    // the committed line's BodyError (world) summed up to its window's end
     long world_count = 0;      // and its steps
+    std::array<double, 3> start_offset{};  // the first window's: its start's root velocity moved by this
     std::optional<SimState> state;
   };
   std::vector<std::vector<Node>> layers(1, std::vector<Node>(1));
+  // control.sampling.sigma_start_velocity: the first window's samples carry three more values,
+  // the start's root linear velocity moved (world), drawn and refined as the corrections are.
+  const bool move_start = s.start_sigma > 0 && m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE;
   {
     sim::MjDataPtr d0(mj_makeData(m));
     InitialState(m, initial, d0.get());
@@ -386,11 +393,21 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     // lost pose, it only draws more samples: a wider spread there took corrections no body makes
     // (mass_run's stance foot turned 100 degrees about the leg).
     const double boost = std::pow(sc.backtrack_spread, std::min(fall_attempts[w], 3));
-    std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(dims));
+    // The sampled values: the corrections, and in the first window the start's velocity moved.
+    std::vector<double> sigma = s.sigma;
+    if (w == 0 && move_start) sigma.insert(sigma.end(), 3, s.start_sigma);
+    const int n_values = static_cast<int>(sigma.size());
+    std::vector<std::vector<double>> mean(n_nodes), sd(n_nodes, std::vector<double>(n_values));
     for (int n = 0; n < n_nodes; ++n) {
       mean[n] = nodes[n].knot;
-      for (int j = 0; j < dims; ++j) sd[n][j] = s.sigma[j] * boost;
+      mean[n].resize(n_values, 0.0);
+      for (int j = 0; j < n_values; ++j) sd[n][j] = sigma[j] * boost;
     }
+    // Loads a sample's start: its survivor's state, in the first window with the velocity moved.
+    auto load_start = [&](const Node& node, const std::vector<double>& c, mjData* d) {
+      node.state->Load(m, d);
+      if (n_values > dims) OffsetStartVelocity(m, c.data() + dims, d);
+    };
     cand.resize(total);
     std::vector<Candidate> pool;  // every sample of every iteration, in order (without states)
     pool.reserve(static_cast<size_t>(total) * sc.iterations);
@@ -398,11 +415,11 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
       for (int j = 0; j < total; ++j) {
         const int n = j / per, local = j % per;
         Normal normal(StreamSeed(seed, w, attempts[w], it, j));
-        cand[j].c.resize(dims);
+        cand[j].c.resize(n_values);
         cand[j].node = n;
         cand[j].id = sc.base_mixed ? local % 2 == 0 : sc.base_id;
-        for (int q = 0; q < dims; ++q) {
-          const double limit = 3 * s.sigma[q] * boost;
+        for (int q = 0; q < n_values; ++q) {
+          const double limit = 3 * sigma[q] * boost;
           // The first iteration's first two samples: the previous choice held, and halved.
           double value = 0;
           if (it == 0 && local == 0) value = mean[n][q];
@@ -450,7 +467,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
             }
             if (from_start) {
               cand[j].local = 0;
-              node.state->Load(m, wk.data.get());
+              load_start(node, cand[j].c, wk.data.get());
               wk.have_prev = false;
             } else {
               cand[j].mid.Load(m, wk.data.get());
@@ -533,13 +550,13 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
       // reduction: by cost, ties by sample index).
       for (int n = 0; n < n_nodes; ++n) {
         const std::vector<int> order = node_order(n);
-        for (int q = 0; q < dims; ++q) {
+        for (int q = 0; q < n_values; ++q) {
           double mu = 0, var = 0;
           for (int e = 0; e < ne; ++e) mu += cand[order[e]].c[q];
           mu /= ne;
           for (int e = 0; e < ne; ++e) var += (cand[order[e]].c[q] - mu) * (cand[order[e]].c[q] - mu);
           mean[n][q] = mu;
-          sd[n][q] = std::max(0.3 * s.sigma[q], std::sqrt(var / ne));
+          sd[n][q] = std::max(0.3 * sigma[q], std::sqrt(var / ne));
         }
       }
     }
@@ -591,7 +608,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
       for (size_t i = next_commit++; i < chosen.size(); i = next_commit++) {
         const Candidate& c = pool[chosen[i]];
         Worker& wk = workers[t];
-        nodes[c.node].state->Load(m, wk.data.get());
+        load_start(nodes[c.node], c.c, wk.data.get());
         bool fell_commit = false;
         wk.have_prev = false;
         Node& nd = next[i];
@@ -603,7 +620,8 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
         scoring.world_count = &nd.world_count;
         s.Rollout(wk, k0, k0, k_commit, n_steps, nodes[c.node].knot, c.c, false, &fell_commit, &commit_steps[t], scoring);
         nd.parent = c.node;
-        nd.knot = c.c;
+        nd.knot.assign(c.c.begin(), c.c.begin() + dims);
+        if (n_values > dims) std::copy(c.c.begin() + dims, c.c.end(), nd.start_offset.begin());
         nd.law = c.id ? 1 : 0;
         nd.cost = c.cost;
         nd.failed = c.fell;
@@ -641,6 +659,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     laws[v - 1] = nd.law;
     window_cost[v - 1] = nd.cost;
     out.failed_windows += nd.failed ? 1 : 0;
+    if (v == 1) out.start_velocity_offset = nd.start_offset;
     idx = nd.parent;
   }
   out.plan.knots = std::move(knots);
@@ -727,6 +746,12 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   bool reference_flies = false;
   for (long k = 0; k < s.n_control && !reference_flies; ++k) reference_flies = s.InFlight(s.refs[k]);
   const int restarts = std::max(sc.restarts, reference_flies ? sc.flight_restarts : 1);
+  // Where the reference is in flight within the first window or its look-ahead (a clip that
+  // starts in a run's stance or a jump), flight_sigma_start_velocity, where more: that flight
+  // goes where the start's velocity sends it. Elsewhere the first frame's own velocity stays.
+  bool starts_flying = false;
+  for (long k = 0; k < std::min(s.n_control, s.window_steps + s.lookahead_steps) && !starts_flying; ++k) starts_flying = s.InFlight(s.refs[k]);
+  s.start_sigma = std::max(sc.sigma_start_velocity, starts_flying ? sc.flight_sigma_start_velocity : 0.0);
   SamplingOutcome best = SearchOnce(s, initial, workers, hooks, tc.seed, 0, restarts);
   long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
   std::vector<double> costs{best.cost_final}, errors{best.world_error};
@@ -751,6 +776,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   best.restart_costs = std::move(costs);
   best.restart_errors = std::move(errors);
   best.restart_chosen = chosen;
+  best.start_velocity_sigma = s.start_sigma;
   return best;
 }
 

@@ -2,6 +2,7 @@
 // sampling over corrections of stable PD's targets, rolled out exactly on copies of mjData.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <string>
 #include <vector>
@@ -32,6 +33,10 @@ struct SamplingOutcome {
   std::vector<double> restart_errors;  // each one's world_error
   double world_error = 0;  // the committed motion's bodies' mean world distance from the reference's (m)
   int restart_chosen = 0;
+  // The kept search's start: the root linear velocity added to the first frame's (world, m/s;
+  // zero unless control.sampling.sigma_start_velocity is).
+  std::array<double, 3> start_velocity_offset{};
+  double start_velocity_sigma = 0;  // the spread those moves were drawn with (m/s; 0: none)
 };
 
 struct SearchHooks {

@@ -225,6 +225,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.escalate_samples = whole("escalate_samples", 1, 8);
   sc.restarts = whole("restarts", 1, 100);
   sc.flight_restarts = whole("flight_restarts", 1, 100);
+  sc.sigma_start_velocity = in_range("sigma_start_velocity", 0, 5);
+  sc.flight_sigma_start_velocity = in_range("flight_sigma_start_velocity", 0, 5);
   {
     const std::string pick = ReadString(sn["restart_pick"], f, "control.sampling.restart_pick");
     if (pick != "cost" && pick != "error") {
@@ -368,6 +370,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
 
   // Initial state: first frame, velocities by finite differences.
   internal::InitialState(m, reference.Next(0), d);
+  if (sampling) internal::OffsetStartVelocity(m, sampling->start_velocity_offset.data(), d);
   if (log) {
     log->qpos0.assign(d->qpos, d->qpos + nq);
     log->qvel0.assign(d->qvel, d->qvel + nv);
@@ -601,6 +604,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["restart_costs"] = sampling->restart_costs;
     r["restart_errors_m"] = sampling->restart_errors;
     r["restart_chosen"] = sampling->restart_chosen;
+    r["start_velocity_sigma_m_s"] = sampling->start_velocity_sigma;
+    r["start_velocity_offset_m_s"] = sampling->start_velocity_offset;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);
     r["search_s"] = search_s;

@@ -127,6 +127,11 @@ struct SamplingConfig {
   // outcome moves by 10-20 % between seeds); flight_restarts where the reference is ever in flight
   // (a jump, a hop, a run), where more.
   int restarts = 1, flight_restarts = 5;
+  // The first window's samples also move the start's root linear velocity (world, m/s per axis:
+  // the spread; 0: the first frame's own velocity, from finite differences of the frames).
+  // flight_sigma_start_velocity where the reference is in flight within the first window or its
+  // look-ahead, where more.
+  double sigma_start_velocity = 0, flight_sigma_start_velocity = 0.15;
   // Picks the kept search by its committed motion's world error (the mpjpe's measure; `restart_pick:
   // error`, the default since the thirty-first session) or by its cost_final (`cost`).
   bool restart_pick_error = true;

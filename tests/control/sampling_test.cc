@@ -936,6 +936,74 @@ TEST(Sampling, StanceRulesTellHoveringAndSlidingFeet) {
   EXPECT_TRUE(internal::NeedsIdReference(tc));
 }
 
+// The standing posture thrown up at its take-off at 1.96 m/s (0.2 m high, 0.4 s in the air,
+// JumpOffset from its 0.2 s), then standing, as 10 Hz frames: the first frame's velocity (the
+// first interval's slope) is g x 0.05 s = 0.49 m/s short of the take-off's, and no correction of
+// the PD targets moves the centre of mass in flight.
+model::Clip ThrownStandAt10Hz() {
+  const model::Clip fine = testing::MovedStand(0.5, [](double t) { return JumpOffset(t + 0.2); });
+  model::Clip clip = fine;
+  clip.motion.frame_time = 0.1;
+  clip.motion.frames.clear();
+  for (size_t k = 0; k < fine.motion.frames.size(); k += 6) clip.motion.frames.push_back(fine.motion.frames[k]);
+  return clip;
+}
+
+TEST(Sampling, TheSearchedStartVelocityFindsTheTakeOffTheFramesMiss) {
+  // control.sampling.sigma_start_velocity: the first window's samples also move the start's root
+  // velocity (that spread per world axis), refined by the cross-entropy iterations as the
+  // corrections are. From the frames' own velocity the body flies 8 cm lower at its apex and
+  // lands 0.1 s early, with its reference's feet 15 cm up: a fall at 0.3 s. The
+  // search keeps a start that flies up faster (the stand's pose is the first frame's either way),
+  // and the run tracks the flight. The kept start is in the report, and Track replays it exactly.
+  const model::Clip thrown = ThrownStandAt10Hz();
+  YAML::Node one = SmallSearch();
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
+                        "control.sampling.lost_backtracks_per_second=0", "control.sampling.samples=24", "control.sampling.elites=6",
+                        "control.sampling.lookahead=0.3", "control.sampling.flight_sigma_start_velocity=0"}) {
+    SetConfigValue(one, v);
+  }
+  YAML::Node many = YAML::Clone(one);
+  SetConfigValue(many, "control.sampling.sigma_start_velocity=0.5");
+  const TrackResult a = Track(thrown, one, Threads(1));
+  const TrackResult b = Track(thrown, many, Threads(1));
+  const TrackResult c = Track(thrown, many, Threads(2));
+  EXPECT_EQ(a.report["start_velocity_offset_m_s"].get<std::vector<double>>(), std::vector<double>(3, 0.0));
+  EXPECT_FALSE(a.report["success"].get<bool>()) << a.report.dump(2);
+  const std::vector<double> offset = b.report["start_velocity_offset_m_s"].get<std::vector<double>>();
+  ASSERT_EQ(offset.size(), 3u);
+  // Up (the world's z) by about the 0.49 m/s the frames miss (seed 7: 0.48), little sideways.
+  EXPECT_NEAR(offset[2], 0.49, 0.1) << b.report.dump(2);
+  EXPECT_LT(std::hypot(offset[0], offset[1]), 0.15);
+  EXPECT_TRUE(b.report["success"].get<bool>()) << b.report.dump(2);
+  EXPECT_LT(b.report["mpjpe_m"].get<double>(), 0.5 * a.report["mpjpe_m"].get<double>());  // 0.016 m, 0.050 m
+  EXPECT_EQ(b.report["assist_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  EXPECT_EQ(Bvh(thrown, b), Bvh(thrown, c));
+  // The written first frame is the first frame's pose whichever start was kept.
+  auto first_frame = [](const std::string& bvh) {
+    const size_t at = bvh.find('\n', bvh.find("Frame Time")) + 1;
+    return bvh.substr(at, bvh.find('\n', at) - at);
+  };
+  EXPECT_EQ(first_frame(Bvh(thrown, a)), first_frame(Bvh(thrown, b)));
+  EXPECT_NE(Bvh(thrown, a), Bvh(thrown, b));
+  // flight_sigma_start_velocity: the same spread where the reference is in flight within the
+  // first window or its look-ahead, as the thrown stand is; the walk never is, and keeps its bits.
+  YAML::Node flight = YAML::Clone(one);
+  SetConfigValue(flight, "control.sampling.flight_sigma_start_velocity=0.5");
+  const TrackResult d = Track(thrown, flight, Threads(2));
+  EXPECT_EQ(d.report["start_velocity_sigma_m_s"].get<double>(), 0.5);
+  EXPECT_EQ(Bvh(thrown, d), Bvh(thrown, b));
+  const model::Clip walk = ShortWalk(0.6);
+  const TrackResult e = Track(walk, SmallSearch(), Threads(1)), f = Track(walk, [] {
+    YAML::Node config = SmallSearch();
+    SetConfigValue(config, "control.sampling.flight_sigma_start_velocity=0.5");
+    return config;
+  }(), Threads(1));
+  EXPECT_EQ(f.report["start_velocity_sigma_m_s"].get<double>(), 0.0);
+  EXPECT_EQ(Bvh(walk, e), Bvh(walk, f));
+}
+
 TEST(Sampling, RestartsKeepTheLowestCostSearch) {
   // control.sampling.restarts: whole searches with streams of their own, the lowest cost_final
   // kept (none of the walk's windows falls). The first search is the seed's own, so its cost is a
@@ -1018,7 +1086,8 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.lost_pose=-0.1",
                                 "control.sampling.max_lost_backtracks=-1", "control.sampling.lost_backtracks_per_second=-1", "control.sampling.escalate_pose=-0.01",
                                 "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
-                                "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5",
+                                "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5", "control.sampling.sigma_start_velocity=-0.1",
+                                "control.sampling.flight_sigma_start_velocity=6",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
