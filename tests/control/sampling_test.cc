@@ -54,6 +54,14 @@ YAML::Node LostPoseSearch(const std::string& lost_pose) {
   return config;
 }
 
+// No backtracks, for falls or lost poses: each window is searched once.
+void NoBacktracks(YAML::Node& config) {
+  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
+                        "control.sampling.lost_backtracks_per_second=0"}) {
+    SetConfigValue(config, v);
+  }
+}
+
 TrackHooks Threads(int n) {
   TrackHooks hooks;
   hooks.threads = n;
@@ -749,10 +757,8 @@ TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
   const model::Clip stand = testing::MovedStand(1.2, [](double) { return Eigen::Vector3d::Zero(); });
   const model::Clip hover = testing::MovedStand(1.2, LoweredOffset);
   YAML::Node off = SmallSearch();
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
-                        "control.sampling.lost_backtracks_per_second=0", "control.sampling.escalate_flight=false"}) {
-    SetConfigValue(off, v);
-  }
+  NoBacktracks(off);
+  SetConfigValue(off, "control.sampling.escalate_flight=false");
   YAML::Node on = YAML::Clone(off);
   SetConfigValue(on, "control.sampling.escalate_flight=true");
   const TrackResult a = Track(jump, off, Threads(1));
@@ -958,9 +964,9 @@ TEST(Sampling, TheSearchedStartVelocityFindsTheTakeOffTheFramesMiss) {
   // and the run tracks the flight. The kept start is in the report, and Track replays it exactly.
   const model::Clip thrown = ThrownStandAt10Hz();
   YAML::Node one = SmallSearch();
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
-                        "control.sampling.lost_backtracks_per_second=0", "control.sampling.samples=24", "control.sampling.elites=6",
-                        "control.sampling.lookahead=0.3", "control.sampling.flight_sigma_start_velocity=0"}) {
+  NoBacktracks(one);
+  for (const char* v : {"control.sampling.samples=24", "control.sampling.elites=6", "control.sampling.lookahead=0.3",
+                        "control.sampling.flight_sigma_start_velocity=0"}) {
     SetConfigValue(one, v);
   }
   YAML::Node many = YAML::Clone(one);
@@ -1037,10 +1043,7 @@ TEST(Sampling, RestartsKeepTheLowestCostSearch) {
   EXPECT_EQ(c.report["restart_costs"].size(), 1u);
   EXPECT_EQ(Bvh(walk, c), Bvh(walk, one));
   YAML::Node quick = YAML::Clone(flight);
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
-                        "control.sampling.lost_backtracks_per_second=0"}) {
-    SetConfigValue(quick, v);
-  }
+  NoBacktracks(quick);
   const model::Clip jump = testing::MovedStand(0.6, JumpOffset);
   const TrackResult d = Track(jump, quick, Threads(1));
   EXPECT_EQ(d.report["restart_costs"].size(), 3u) << d.report.dump(2);
