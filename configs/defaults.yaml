@@ -190,11 +190,12 @@ control:
                              #   velocity by this spread (a frame's velocity is an estimate, and a clip that
                              #   starts in a stance or a flight cannot be backed up before it); the kept
                              #   move is in the report (start_velocity_offset_m_s); 0: the first frame's
-    flight_sigma_start_velocity: 0.15 # m/s: this spread instead, where more, where the reference is in flight
+    flight_sigma_start_velocity: 0 # m/s: this spread instead, where more, where the reference is in flight
                              #   within the first window or its look-ahead (escalate_flight's test: a clip
-                             #   that starts in a run's stance or a jump; of the train clips only mass_run):
-                             #   its seeds 0-4 0.0545 / 0.0538 / 0.0566 / 0.0607 / 0.0559 -> 0.0469 / 0.0546 /
-                             #   0.0516 / 0.0502 / 0.0516 m; 0: none
+                             #   that starts in a run's stance or a jump; of the train clips only mass_run).
+                             #   0.15 puts mass_run's seeds 0-4 at 0.0469 / 0.0546 / 0.0516 / 0.0502 / 0.0516 m
+                             #   (0.0545 / 0.0538 / 0.0566 / 0.0607 / 0.0559 with 0), but two unseen clips
+                             #   it applies to lose 3-7 mm (see the README); 0: none
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

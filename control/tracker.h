@@ -131,7 +131,7 @@ struct SamplingConfig {
   // the spread; 0: the first frame's own velocity, from finite differences of the frames).
   // flight_sigma_start_velocity where the reference is in flight within the first window or its
   // look-ahead, where more.
-  double sigma_start_velocity = 0, flight_sigma_start_velocity = 0.15;
+  double sigma_start_velocity = 0, flight_sigma_start_velocity = 0;
   // Picks the kept search by its committed motion's world error (the mpjpe's measure; `restart_pick:
   // error`, the default since the thirty-first session) or by its cost_final (`cost`).
   bool restart_pick_error = true;
