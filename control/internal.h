@@ -175,7 +175,7 @@ bool RootDrifted(const mjData* d, const RefStep& ref, double drift);
 // ground when it hovers less than kStartDropMax above it or sinks into it, mj_forward.
 void InitialState(const mjModel* m, const RefStep& ref, mjData* d);
 // Adds `offset` (world, m/s) to the initial state's root linear velocity and runs mj_forward again
-// (control.sampling.sigma_start_velocity); a zero offset changes nothing.
+// (control.sampling.sigma_start_velocity, flight_sigma_start_velocity); a zero offset changes nothing.
 void OffsetStartVelocity(const mjModel* m, const double offset[3], mjData* d);
 
 // The inputs of the next mj_step (time, qpos, qvel, act, warm start, controls, applied forces,

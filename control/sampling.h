@@ -34,7 +34,7 @@ struct SamplingOutcome {
   double world_error = 0;  // the committed motion's bodies' mean world distance from the reference's (m)
   int restart_chosen = 0;
   // The kept search's start: the root linear velocity added to the first frame's (world, m/s;
-  // zero unless control.sampling.sigma_start_velocity is).
+  // zero unless control.sampling.sigma_start_velocity or flight_sigma_start_velocity set a spread).
   std::array<double, 3> start_velocity_offset{};
   double start_velocity_sigma = 0;  // the spread those moves were drawn with (m/s; 0: none)
 };
