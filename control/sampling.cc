@@ -311,7 +311,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
   std::vector<std::vector<Node>> layers(1, std::vector<Node>(1));
   // control.sampling.sigma_start_velocity: the first window's samples carry three more values,
   // the start's root linear velocity moved (world), drawn and refined as the corrections are.
-  const bool move_start = s.start_sigma > 0 && m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE;
+  const bool move_start = s.start_sigma > 0;
   {
     sim::MjDataPtr d0(mj_makeData(m));
     InitialState(m, initial, d0.get());
@@ -751,7 +751,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   // goes where the start's velocity sends it. Elsewhere the first frame's own velocity stays.
   bool starts_flying = false;
   for (long k = 0; k < std::min(s.n_control, s.window_steps + s.lookahead_steps) && !starts_flying; ++k) starts_flying = s.InFlight(s.refs[k]);
-  s.start_sigma = std::max(sc.sigma_start_velocity, starts_flying ? sc.flight_sigma_start_velocity : 0.0);
+  // (Only a free root's velocity is moved: a fixed-base model has none to search.)
+  const bool free_root = m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE;
+  s.start_sigma = free_root ? std::max(sc.sigma_start_velocity, starts_flying ? sc.flight_sigma_start_velocity : 0.0) : 0.0;
   SamplingOutcome best = SearchOnce(s, initial, workers, hooks, tc.seed, 0, restarts);
   long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
   std::vector<double> costs{best.cost_final}, errors{best.world_error};
