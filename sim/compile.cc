@@ -717,6 +717,7 @@ std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
   const int margin = static_cast<int>(std::lround(kHoldMargin / ms.frame_dt));
   std::vector<Handhold> holds;
   std::vector<std::array<int, 2>> spans;  // sampled frames each hold is there
+  std::vector<size_t> holder;              // each hold's hand geom (an index into ms.colliding)
   for (size_t k = 0; k < ms.colliding.size(); ++k) {
     if (!ms.hand[k]) continue;
     for (int i = 0; i < n;) {
@@ -738,21 +739,26 @@ std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
         ForEachCell(ms.frames[f][k], [&](int64_t key) { h.cells.emplace(key, low); });
       }
       spans.push_back({std::max(0, i - margin), std::min(n - 1, j - 1 + margin)});
+      holder.push_back(k);
       h.t0 = spans.back()[0] * ms.frame_dt;
       h.t1 = spans.back()[1] * ms.frame_dt;
       holds.push_back(std::move(h));
       i = j;
     }
   }
-  // A cell any colliding geom sinks into (more than kHoldSink below its top, above its bottom)
-  // while the hold is there has no handhold: something passes through where the hold would be.
+  // A cell any other colliding geom sinks into (more than kHoldSink below its top, above its
+  // bottom) while the hold is there has no handhold: something passes through where the hold
+  // would be. The holding hand itself does not count: where it dips under the top in the margin
+  // before or after its hold (reaching for it, letting go), the slab only holds it up a little.
   for (size_t h = 0; h < holds.size(); ++h) {
     for (auto it = holds[h].cells.begin(); it != holds[h].cells.end();) {
       const auto [cx, cy] = SupportCellOfKey(it->first);
       const double top = it->second;
       bool clear = true;
       for (int i = spans[h][0]; i <= spans[h][1] && clear; ++i) {
-        for (const GeomSample& s : ms.frames[i]) {
+        for (size_t g = 0; g < ms.frames[i].size(); ++g) {
+          if (g == holder[h]) continue;
+          const GeomSample& s = ms.frames[i][g];
           const auto r = CellRange(s);
           if (cx < r[0] || cx > r[1] || cy < r[2] || cy > r[3]) continue;
           const double high = 2 * s.z - s.low;

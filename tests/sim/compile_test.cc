@@ -1438,6 +1438,18 @@ TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
   later.frames[190][1] = GeomSample{0.98, 0.27, -0.02, 0.01, 0.01, 1.0};
   ASSERT_EQ(InferHandholds(later).size(), 1u);
   EXPECT_EQ(InferHandholds(later)[0].cells.size(), holds.size());
+  // The holding hand itself dipping 2 cm as it lets go (from 1.52 s, in the 0.1 s after the hold,
+  // still over cell 6): it rules out no cell of its own hold (the hold's hand is pushed up a
+  // little there).
+  const MotionSamples letting_go = HandSamples(
+      [&](double t) {
+        Eigen::Vector3d p = resting(t);
+        if (t > 1.52) p.z() -= 0.02;
+        return p;
+      },
+      sways);
+  ASSERT_EQ(InferHandholds(letting_go).size(), 1u);
+  EXPECT_EQ(InferHandholds(letting_go)[0].cells.size(), holds.size());
   // sim.handholds: auto by default, off, nothing else.
   EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).handholds);
   YAML::Node off = YAML::Clone(DefaultConfig()["sim"]);
@@ -1496,6 +1508,11 @@ TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
       }
       EXPECT_EQ(resting, t > 5);
     }
+    // At 9.5 s, both feet up, she holds herself on the treadmill's two rails: a hold under each
+    // hand (the right one was lost while its own hand, letting go at 9.79 s, ruled its cells out).
+    int rails = 0;
+    for (const Handhold& h : c.handholds()) rails += h.t0 <= 9.5 && h.t1 >= 9.5 ? 1 : 0;
+    EXPECT_EQ(rails, 2);
     // The handholds' bodies are scenery, not the character's: parked 100 m down (at 3 s), they
     // are not its lowest point.
     int mocap_bodies = 0;
