@@ -237,6 +237,9 @@ character:
                              #   stance foot the body turns over holds its heading; 0: none (condim 3).
                              #   0.02: the Mixamo walk's turn 0.042 -> 0.037 m (mean of seeds 0-4), the
                              #   run 0.054 -> 0.069 m: off by default (see the README)
+  grip: 0                    # N: each hand holding a handhold (sim.handholds) is pulled onto it with this
+                             #   force while its hold is there (MuJoCo adhesion, through the hand's contacts
+                             #   with the hold only: the friction it adds stays in the cone); 0: holds only push
   unit: ""                   # file length unit (m, cm, mm, inch, cmu); "": detect
   up: ""                     # file up axis (x, y, z); "": detect
   translation_scale: auto    # factor for the root's translation channels: auto: where the root moves in

@@ -273,7 +273,7 @@ void OffsetStartVelocity(const mjModel* m, const double offset[3], mjData* d) {
 Controller::Controller(const sim::CompiledModel& compiled, const TrackConfig& tc)
     : m_(compiled.model()), compiled_(&compiled), config_(tc) {
   const mjModel* m = m_;
-  const int nv = m->nv, nu = m->nu;
+  const int nv = m->nv, nu = compiled.num_joint_actuators();
   const double mass_scale = tc.character.mass / 45.0;
   kp_ = Eigen::VectorXd::Zero(nv);
   kd_ = Eigen::VectorXd::Zero(nv);
@@ -675,7 +675,7 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
 
 void Controller::Apply(mjData* d, const RefStep& ref, const double* correction, ControlStats* stats) {
   const mjModel* m = m_;
-  const int nv = m->nv, nu = m->nu;
+  const int nv = m->nv, nu = compiled_->num_joint_actuators();  // the joints' motors (the grips: PlaceHandholds)
   const double dt = m->opt.timestep;
   const double* q_ref = ref.q.data();
   const double* v_ref = ref.v.data();

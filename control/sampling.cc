@@ -207,8 +207,9 @@ struct Search {
   double StepCost(Worker& w, const RefStep& ref, bool have_prev) const {
     const mjData* d = w.data.get();
     const Eigen::VectorXd& perr = w.active->position_error();
+    const int nu = compiled.num_joint_actuators();  // the joints' motors (after them: the grips)
     double pose = 0;
-    for (int a = 0; a < m->nu; ++a) {
+    for (int a = 0; a < nu; ++a) {
       const int dof = w.active->actuator_dof()[a];
       pose += perr[dof] * perr[dof];
     }
@@ -218,7 +219,7 @@ struct Search {
       const double raw = perr[dofs[j]] + w.correction[j];
       pose += raw * raw - perr[dofs[j]] * perr[dofs[j]];
     }
-    pose /= std::max(1, m->nu);
+    pose /= std::max(1, nu);
     const Vector3d root(d->qpos), ref_root(ref.q.data());
     const double root_err = (root - ref_root).squaredNorm();
     const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
@@ -242,11 +243,11 @@ struct Search {
     }
     if (!foot_geoms.empty()) contact /= foot_geoms.size();
     double effort = 0;
-    for (int a = 0; a < m->nu; ++a) {
+    for (int a = 0; a < nu; ++a) {
       const double s = w.active->strength()[w.active->actuator_dof()[a]];
       effort += s > 0 ? (d->ctrl[a] / s) * (d->ctrl[a] / s) : 0.0;
     }
-    effort /= std::max(1, m->nu);
+    effort /= std::max(1, nu);
     const double local = sc.w_local > 0 ? LocalError(d, ref, true) : 0.0;
     double foot_rot = 0;
     if (sc.w_foot_rotation > 0) {

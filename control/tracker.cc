@@ -404,6 +404,9 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   bool fell = false;
   double fall_time = -1;
   double assist_impulse = 0, max_penetration = 0;
+  // The grips (character.grip): the impulse (N·s) they pulled with while their hand touched
+  // something, and the time (s) any did.
+  double grip_impulse = 0, grip_time = 0;
   internal::ControlStats stats;
   stats.saturated_per_actuator.assign(nu, 0);
   const internal::RefStep* ref = nullptr;
@@ -511,6 +514,19 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
         contact_time += dt;
       }
     }
+    bool gripping = false;
+    for (int a = compiled.num_joint_actuators(); a < nu; ++a) {
+      if (d->ctrl[a] <= 0) continue;
+      const int hand = m->actuator_trnid[2 * a];
+      bool touching = false;
+      for (int ci = 0; ci < d->ncon && !touching; ++ci) {
+        touching = m->geom_bodyid[d->contact[ci].geom1] == hand || m->geom_bodyid[d->contact[ci].geom2] == hand;
+      }
+      if (!touching) continue;
+      gripping = true;
+      grip_impulse += std::abs(d->actuator_force[a]) * dt;
+    }
+    if (gripping) grip_time += dt;
     for (int bdy = 0; bdy < m->nbody; ++bdy) prev_body_pos[bdy] = Vector3d(d->xpos + 3 * bdy);
     if (fell && tc.stop_on_fall) break;
     if (progress && i % 600 == 0) progress(d->time, duration);
@@ -557,14 +573,17 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["max_torque_ratio"] = stats.max_ratio;
   r["torque_saturation_fraction"] = stats.samples ? static_cast<double>(stats.saturated) / stats.samples : 0.0;
   r["assist_impulse_Ns"] = assist_impulse;
+  r["grip_impulse_Ns"] = grip_impulse;
+  r["grip_s"] = grip_time;
   {
     // The actuators most often at their strength limit (name: fraction of control steps).
-    std::vector<int> order(nu);
-    for (int a = 0; a < nu; ++a) order[a] = a;
+    const int motors = compiled.num_joint_actuators();  // the joints' (the grips are not counted)
+    std::vector<int> order(motors);
+    for (int a = 0; a < motors; ++a) order[a] = a;
     std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return stats.saturated_per_actuator[x] > stats.saturated_per_actuator[y]; });
     nlohmann::ordered_json top = nlohmann::ordered_json::object();
-    const long control_steps = nu > 0 ? stats.samples / nu : 0;
-    for (int k = 0; k < std::min(nu, 5); ++k) {
+    const long control_steps = motors > 0 ? stats.samples / motors : 0;
+    for (int k = 0; k < std::min(motors, 5); ++k) {
       if (stats.saturated_per_actuator[order[k]] == 0 || control_steps == 0) break;
       top[mj_id2name(m, mjOBJ_ACTUATOR, order[k])] = static_cast<double>(stats.saturated_per_actuator[order[k]]) / control_steps;
     }
@@ -617,7 +636,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["control_dt_s"] = control_dt;
   r["timestep_s"] = m->opt.timestep;
   r["body_mass_kg"] = compiled.total_mass();
-  r["actuators"] = nu;
+  r["actuators"] = compiled.num_joint_actuators();
+  r["grips"] = nu - compiled.num_joint_actuators();
   r["wall_s"] = wall;
   r["compile_s"] = compile_s;
   r["loop_s"] = wall - compile_s;

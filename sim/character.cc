@@ -93,6 +93,7 @@ CharacterConfig ReadCharacterConfig(const YAML::Node& node, const std::string& s
   c.density = Positive(node["density"], f, "character.density");
   c.friction = NonNegative(node["friction"], f, "character.friction");
   c.torsional_friction = NonNegative(node["torsional_friction"], f, "character.torsional_friction");
+  c.grip = NonNegative(node["grip"], f, "character.grip");
   c.unit = ReadString(node["unit"], f, "character.unit");
   c.up = ReadString(node["up"], f, "character.up");
   if (const YAML::Node ts = node["translation_scale"]; ts && !(ts.IsScalar() && ts.Scalar() == "auto")) {

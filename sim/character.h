@@ -62,6 +62,11 @@ struct CharacterConfig {
   // m: the contacts' twisting friction, MuJoCo's torsional coefficient (condim 4: a contact resists
   // a spin about its normal up to this x its normal force, as a sole's patch does); 0: condim 3.
   double torsional_friction = 0.0;
+  // N: each hand that holds a handhold (sim.handholds) grips it, pulled onto it with up to this
+  // force while its hold is there (a MuJoCo adhesion actuator: it acts only through the hand's
+  // contacts with the hold, so the friction it adds is a contact force, bounded by the cone); 0:
+  // a handhold only pushes back.
+  double grip = 0.0;
   std::string unit;             // "" = detect
   std::string up;               // "" = detect
   // Factor for the root's translation (model::BvhReadOptions::translation_scale); nullopt: auto.

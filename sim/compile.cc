@@ -504,6 +504,7 @@ MotionSamples SampleMotion(const CompiledModel& c, const model::Motion& motion) 
     }
     ms.foot.push_back(foot);
     ms.hand.push_back(hand);
+    ms.body.push_back(m->geom_bodyid[g]);
   }
   ms.frames.assign(n, std::vector<GeomSample>(ms.colliding.size()));
   ms.body_low.assign(n, INFINITY);
@@ -735,6 +736,7 @@ std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
         continue;
       }
       Handhold h;
+      h.body = ms.body[k];
       for (int f = i; f < j; ++f) {
         ForEachCell(ms.frames[f][k], [&](int64_t key) { h.cells.emplace(key, low); });
       }
@@ -783,12 +785,14 @@ int CompiledModel::num_handhold_cells() const {
 
 void CompiledModel::PlaceHandholds(mjData* d, double t) const {
   const Eigen::Vector2d shift = handholds_.empty() ? Eigen::Vector2d::Zero() : ShiftAt(hold_shift_, hold_shift_dt_, t);
+  for (int a = num_joint_actuators_; a < model_->nu; ++a) d->ctrl[a] = 0;
   for (const Handhold& h : handholds_) {
     double* p = d->mocap_pos + 3 * h.mocap;
     const bool there = t >= h.t0 && t <= h.t1;
     p[0] = there ? shift.x() : 0.0;
     p[1] = there ? shift.y() : 0.0;
     p[2] = there ? 0.0 : kHoldParked;
+    if (there && h.grip >= 0) d->ctrl[h.grip] = 1;
   }
 }
 
@@ -1688,6 +1692,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   };
   load(c.mjcf_);
   const mjModel* m = c.model_.get();  // (a new one when the soles are fitted)
+  c.num_joint_actuators_ = m->nu;
   // Addresses.
   for (int s = 0; s < ns; ++s) c.segments_[s].body = simulated[s] ? mj_name2id(m, mjOBJ_BODY, skeleton.segments()[s].name.c_str()) : -1;
   for (int j = 0; j < nj; ++j) {
@@ -1833,10 +1838,33 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       }
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, bodies);
+      // Each holding hand's grip (character.grip): an adhesion actuator on the hand's body, after
+      // the joints' motors (their addresses do not change), one per hand, driven by PlaceHandholds.
+      if (character.grip > 0) {
+        m = c.model_.get();  // (reloaded with the supports)
+        std::string grips;
+        std::vector<int> gripping;
+        for (const Handhold& h : c.handholds_) {
+          if (std::find(gripping.begin(), gripping.end(), h.body) != gripping.end()) continue;
+          gripping.push_back(h.body);
+          const char* name = mj_id2name(m, mjOBJ_BODY, h.body);
+          fmt::format_to(std::back_inserter(grips), "    <adhesion name=\"grip_{}\" body=\"{}\" ctrlrange=\"0 1\" gain=\"{:.9g}\"/>\n", name, name,
+                         character.grip);
+        }
+        const size_t end = c.mjcf_.rfind("  </actuator>\n");
+        if (end != std::string::npos) {
+          c.mjcf_.insert(end, grips);
+        } else {
+          c.mjcf_.insert(c.mjcf_.rfind("</mujoco>\n"), "  <actuator>\n" + grips + "  </actuator>\n");
+        }
+      }
       load(c.mjcf_);
       m = c.model_.get();
       for (size_t h = 0; h < c.handholds_.size(); ++h) {
         c.handholds_[h].mocap = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, fmt::format("handhold{}", h).c_str())];
+        if (character.grip > 0) {
+          c.handholds_[h].grip = mj_name2id(m, mjOBJ_ACTUATOR, fmt::format("grip_{}", mj_id2name(m, mjOBJ_BODY, c.handholds_[h].body)).c_str());
+        }
       }
       c.hand_geom_.assign(m->ngeom, 0);
       for (int g = 0; g < m->ngeom; ++g) {
@@ -1880,12 +1908,14 @@ std::string Summary(const CompiledModel& c) {
   out += "(* a 3-DoF joint made a ball joint: its motion comes near gimbal lock; off: its motion's rms off its main axis, deg; + limits widened to the motion's range;\n"
          " ~ rigid: the motion never rotates it, character.still_joints; . a point: a leaf with nothing to span, welded, massless)\n";
   fmt::format_to(std::back_inserter(out), "total mass {:.3f} kg, {} bodies, nq {}, nv {}, {} actuators, scale {:.6g} m/unit, ground shift {:.4f} m{}\n",
-                 c.total_mass(), c.model()->nbody - 1 - static_cast<int>(c.handholds().size()), c.model()->nq, c.model()->nv, c.model()->nu, c.scale(), c.ground_shift(),
+                 c.total_mass(), c.model()->nbody - 1 - static_cast<int>(c.handholds().size()), c.model()->nq, c.model()->nv, c.num_joint_actuators(), c.scale(), c.ground_shift(),
                  c.num_support_boxes() > 0 ? fmt::format(", supports {} boxes ({} cells)", c.num_support_boxes(), c.num_support_cells()) : "");
   if (c.num_handhold_boxes() > 0) {
     fmt::format_to(std::back_inserter(out), "handholds {} slabs ({} cells), there at", c.num_handhold_boxes(), c.num_handhold_cells());
     for (const Handhold& h : c.handholds()) fmt::format_to(std::back_inserter(out), " {:.2f}-{:.2f} s", h.t0, h.t1);
     out += "\n";
+    const int grips = c.model()->nu - c.num_joint_actuators();
+    if (grips > 0) fmt::format_to(std::back_inserter(out), "grips: {} hands, each pulled onto its holds with {:.6g} N\n", grips, c.model()->actuator_gainprm[mjNGAIN * c.num_joint_actuators()]);
   }
   for (size_t s = 0; s < c.segments().size(); ++s) {
     if (c.segments()[s].sole_drop > 0) fmt::format_to(std::back_inserter(out), "sole of {} lowered {:.4f} m to the floor it stands on\n", c.skeleton().segments()[s].name, c.segments()[s].sole_drop);

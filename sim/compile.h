@@ -128,6 +128,8 @@ struct Handhold {
   double t0 = 0, t1 = 0;
   std::unordered_map<int64_t, double> cells;  // SupportKey(cell) -> the slab's top (world m)
   int mocap = -1;                              // its mocap body's index in mjData::mocap_pos
+  int body = -1;                               // the holding hand's body
+  int grip = -1;                               // the hand's grip actuator (character.grip), or -1
 };
 
 // The compiled model and the maps between postures and MuJoCo state. Immutable after Compile.
@@ -151,8 +153,10 @@ class CompiledModel {
   // Per DoF (nv), the joint damping (N·m·s/rad) the controller applies (sim.damping controller;
   // the model's own dof_damping is then zero); empty when MuJoCo's integrator applies it.
   const std::vector<double>& controller_damping() const { return controller_damping_; }
-  // Total DoF of the actuated joints (nu).
+  // Total DoF of the actuated joints: the first num_joint_actuators() of the model's nu
+  // actuators; after them come the hands' grips (character.grip), which PlaceHandholds drives.
   int num_actuators() const { return model_->nu; }
+  int num_joint_actuators() const { return num_joint_actuators_; }
   // The inferred supports (sim.supports): the top height (world m) of the support under (x, y),
   // 0 off the supports; their count in kSupportCell-wide square cells.
   double SupportHeight(double x, double y) const;
@@ -165,7 +169,8 @@ class CompiledModel {
   int num_handhold_boxes() const { return handhold_boxes_; }
   // Puts each handhold where it is at clip time t (s) into d's mocap_pos: over its cells while
   // its hand holds, moved by the belt's shift when the clip is tracked in a belt's frame (the
-  // rail a runner holds stands still in the world), else parked far below the floor.
+  // rail a runner holds stands still in the world), else parked far below the floor; and each
+  // hand's grip on (ctrl 1) while one of its holds is there, else off.
   void PlaceHandholds(mjData* d, double t) const;
   // Height of geom g's lowest point above the floor or the support under its centre (for a hand
   // over a handhold placed in d (PlaceHandholds), not sunk through it, above the hold).
@@ -209,6 +214,7 @@ class CompiledModel {
   std::vector<Eigen::Vector2d> hold_shift_;  // per motion frame: the belt's shift (empty: none)
   double hold_shift_dt_ = 0;                 // s between its entries
   std::vector<char> hand_geom_;  // per geom: of a hand (set when there are handholds)
+  int num_joint_actuators_ = 0;
 };
 
 // Support cells are squares of this side (m), keyed by their integer cell coordinates.

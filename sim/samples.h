@@ -19,6 +19,7 @@ struct MotionSamples {
   std::vector<int> colliding;                   // geom ids
   std::vector<bool> foot;                       // per colliding geom: of a foot or toe segment
   std::vector<bool> hand;                       // per colliding geom: of a hand segment
+  std::vector<int> body;                        // per colliding geom: its body's id
   std::vector<std::vector<GeomSample>> frames;  // per sampled frame, per colliding geom
   std::vector<double> body_low;                 // per sampled frame: the body's lowest point
   std::vector<Eigen::Vector2d> com;             // per sampled frame: the centre of mass, horizontal

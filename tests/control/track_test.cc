@@ -316,6 +316,34 @@ TEST(Track, ARailHeldWhileRunningOnATreadmillMovesWithTheBeltsFrame) {
   for (const sim::Handhold& h : c.handholds()) EXPECT_NE(d->mocap_pos[3 * h.mocap + 2], 0.0);
 }
 
+TEST(Track, AGripPullsOnlyWhileItsHandTouchesItsHold) {
+  // arena_louise from 8.5 to 9.8 s, tracked with root assistance (which keeps the body by its
+  // reference, hands over the holds): her hands on the treadmill's console and rails. The report
+  // counts the grips apart from the joints' motors, and what they pulled with while their hand
+  // touched something: character.grip N per touching hand. Without a grip there is none.
+  CHARSIM_REQUIRE_SHARED();
+  model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/arena_louise.bvh");
+  clip.motion.frames.assign(clip.motion.frames.begin() + 850, clip.motion.frames.begin() + 980);
+  auto track = [&](double grip) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.assist.enabled=true");
+    SetConfigValue(config, "character.grip=" + std::to_string(grip));
+    return Track(clip, config).report;
+  };
+  const auto plain = track(0), gripped = track(300);
+  EXPECT_EQ(plain["grips"].get<int>(), 0);
+  EXPECT_EQ(plain["grip_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_EQ(plain["grip_s"].get<double>(), 0.0);
+  EXPECT_EQ(gripped["grips"].get<int>(), 2);
+  EXPECT_EQ(gripped["actuators"].get<int>(), plain["actuators"].get<int>());
+  const double held = gripped["grip_s"].get<double>(), impulse = gripped["grip_impulse_Ns"].get<double>();
+  EXPECT_GT(held, 0.3);
+  EXPECT_LE(held, 1.3);
+  // 300 N while one hand touches, 600 N while both do.
+  EXPECT_GE(impulse, 300 * held - 1e-6);
+  EXPECT_LE(impulse, 600 * held + 1e-6);
+}
+
 TEST(Track, AssistedCmuWalkTracksTheMotion) {
   CHARSIM_REQUIRE_SHARED();
   const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});

@@ -1325,6 +1325,7 @@ TEST(Compile, AnActuatedToeIsABoxOfItsOwnWhereTheFootsBoxEnds) {
     EXPECT_DOUBLE_EQ(m->geom_size[3 * toe_geom + 1], m->geom_size[3 * foot_box + 1]);
   }
 }
+
 }  // namespace
 }  // namespace charsim::sim
 
@@ -1375,6 +1376,7 @@ MotionSamples HandSamples(const std::function<Eigen::Vector3d(double)>& hand, co
   ms.colliding = {0, 1};
   ms.foot = {false, true};
   ms.hand = {true, false};
+  ms.body = {1, 2};
   ms.frame_dt = 0.01;
   for (int i = 0; i < 200; ++i) {
     const double t = i * ms.frame_dt;
@@ -1450,6 +1452,7 @@ TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
       sways);
   ASSERT_EQ(InferHandholds(letting_go).size(), 1u);
   EXPECT_EQ(InferHandholds(letting_go)[0].cells.size(), holds.size());
+  EXPECT_EQ(InferHandholds(letting_go)[0].body, 1);  // HandSamples' hand geom's body
   // sim.handholds: auto by default, off, nothing else.
   EXPECT_TRUE(ReadPhysicsOptions(DefaultConfig()["sim"], "config", true).handholds);
   YAML::Node off = YAML::Clone(DefaultConfig()["sim"]);
@@ -1525,6 +1528,101 @@ TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
     EXPECT_EQ(Compile(clip.skeleton, clip.units, DefaultCharacter(), off, &clip.motion).num_handhold_boxes(), 0);
   }
   EXPECT_EQ(with, 1);
+}
+
+TEST(Compile, AGripHoldsAHandOnItsHandholdWhileTheHoldIsThere) {
+  // character.grip: each hand that holds a handhold gets an adhesion actuator after the joints'
+  // motors, on while one of its holds is there. louise's left hand rests on the treadmill's
+  // console at 8.5 s; with gravity off, a 60 N sideways pull on that hand, touching its slab,
+  // pulls the body away without a grip (nothing presses the hand on) and not with a 300 N grip
+  // (friction 1: the hold may take up to 300 N sideways).
+  CHARSIM_REQUIRE_SHARED();
+  const std::string path = charsim::testing::SharedDir() + "/mocap/train/arena_louise.bvh";
+  const model::Clip clip = model::ReadMotionFile(path);
+  const CompiledModel plain = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  const CompiledModel gripped = Compile(clip.skeleton, clip.units, DefaultCharacter("grip: 300"), DefaultPhysics(), &clip.motion);
+  EXPECT_EQ(plain.num_joint_actuators(), plain.model()->nu);
+  EXPECT_EQ(gripped.num_joint_actuators(), plain.num_joint_actuators());
+  for (size_t j = 0; j < plain.joints().size(); ++j) EXPECT_EQ(gripped.joints()[j].actuator_adr, plain.joints()[j].actuator_adr);
+  const mjModel* m = gripped.model();
+  // One grip per hand that holds something (both of hers), each on its hand's body.
+  ASSERT_EQ(m->nu - gripped.num_joint_actuators(), 2);
+  for (int a = gripped.num_joint_actuators(); a < m->nu; ++a) {
+    EXPECT_EQ(m->actuator_trntype[a], mjTRN_BODY);
+    EXPECT_EQ(m->actuator_gainprm[mjNGAIN * a], 300.0);
+  }
+  for (const Handhold& h : gripped.handholds()) {
+    ASSERT_GE(h.grip, gripped.num_joint_actuators());
+    EXPECT_EQ(m->actuator_trnid[2 * h.grip], h.body);
+  }
+  // The left hand's body and its hold there at 8.5 s.
+  const Handhold* console = nullptr;
+  for (const Handhold& h : gripped.handholds()) {
+    for (const SegmentInfo& seg : gripped.segments()) {
+      if (seg.body == h.body && seg.side > 0 && h.t0 <= 8.5 && h.t1 >= 8.5) console = &h;
+    }
+  }
+  ASSERT_NE(console, nullptr);
+  // A 60 N sideways pull on the hand for 0.5 s, with gravity off and every contact but the hand's
+  // on its slab off (the feet, lowered with it, would hold it too): how far the body's centre of
+  // mass moves along it, and the time the hand stays on the slab.
+  struct Pulled {
+    double moved = 0, touching = 0;
+  };
+  const int root = gripped.segments()[gripped.sim_root()].body;
+  auto pull = [&](bool grip) {
+    mjModel* weightless = mj_copyModel(nullptr, m);
+    weightless->opt.gravity[2] = 0;
+    for (int g = 0; g < m->ngeom; ++g) {
+      const bool hand = m->geom_bodyid[g] == console->body, slab = m->body_mocapid[m->geom_bodyid[g]] >= 0;
+      if (!hand && !slab) weightless->geom_contype[g] = weightless->geom_conaffinity[g] = 0;
+    }
+    MjDataPtr d(mj_makeData(weightless));
+    gripped.PostureToQpos(clip.motion.frames[850], nullptr, d->qpos);
+    gripped.PlaceHandholds(d.get(), 8.5);
+    EXPECT_EQ(d->ctrl[console->grip], 1.0);
+    if (!grip) d->ctrl[console->grip] = 0;
+    mj_kinematics(weightless, d.get());
+    // Lowered onto the slab: the hand's lowest geom 1 mm into it.
+    double height = INFINITY;
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (m->geom_bodyid[g] == console->body && IsBodyGeom(m, g)) height = std::min(height, gripped.GeomHeightAboveSupport(d.get(), g));
+    }
+    EXPECT_LT(height, 0.06);
+    d->qpos[2] -= height + 0.001;
+    mj_forward(weightless, d.get());
+    const double y0 = d->subtree_com[3 * root + 1];
+    Pulled p;
+    while (d->time < 0.5 - 0.5 * m->opt.timestep) {
+      d->xfrc_applied[6 * console->body + 1] = 60.0;
+      mj_step(weightless, d.get());
+      for (int c = 0; c < d->ncon; ++c) {
+        const mjContact& con = d->contact[c];
+        if (m->geom_bodyid[con.geom1] == console->body || m->geom_bodyid[con.geom2] == console->body) {
+          p.touching += m->opt.timestep;
+          break;
+        }
+      }
+    }
+    mj_forward(weightless, d.get());
+    p.moved = d->subtree_com[3 * root + 1] - y0;
+    mj_deleteModel(weightless);
+    return p;
+  };
+  // Nothing holds the hand: the pull lifts it off at once and moves the body as a whole,
+  // 60 N x (0.5 s)² / 2 / 70 kg.
+  const Pulled loose = pull(false), held = pull(true);
+  EXPECT_NEAR(loose.moved, 60.0 * 0.25 / 2 / gripped.total_mass(), 0.005);
+  EXPECT_LT(loose.touching, 0.05);
+  // Gripped: the hand stays on the slab, whose friction takes the pull (the body moves 8 mm, as
+  // the limp wrist lets the hand roll and MuJoCo's soft friction creeps).
+  EXPECT_NEAR(held.touching, 0.5, 0.01);
+  EXPECT_LT(held.moved, 0.1 * loose.moved);
+  // At 3 s no hold is there: every grip off.
+  MjDataPtr d(mj_makeData(m));
+  gripped.PlaceHandholds(d.get(), 3.0);
+  for (int a = gripped.num_joint_actuators(); a < m->nu; ++a) EXPECT_EQ(d->ctrl[a], 0.0);
+  EXPECT_THROW(DefaultCharacter("grip: -1"), InputError);
 }
 
 }  // namespace
