@@ -153,8 +153,9 @@ class CompiledModel {
   // Per DoF (nv), the joint damping (N·m·s/rad) the controller applies (sim.damping controller;
   // the model's own dof_damping is then zero); empty when MuJoCo's integrator applies it.
   const std::vector<double>& controller_damping() const { return controller_damping_; }
-  // Total DoF of the actuated joints: the first num_joint_actuators() of the model's nu
-  // actuators; after them come the hands' grips (character.grip), which PlaceHandholds drives.
+  // The model's actuators (nu): first the actuated joints' motors, one per DoF
+  // (num_joint_actuators(), what the controllers drive), then the hands' grips (character.grip),
+  // which PlaceHandholds drives.
   int num_actuators() const { return model_->nu; }
   int num_joint_actuators() const { return num_joint_actuators_; }
   // The inferred supports (sim.supports): the top height (world m) of the support under (x, y),
