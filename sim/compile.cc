@@ -1801,6 +1801,7 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       const size_t at = c.mjcf_.rfind("  </worldbody>\n");
       c.mjcf_.insert(at, boxes);
       load(c.mjcf_);
+      m = c.model_.get();
     }
   }
   // Handholds (sim.handholds): slabs under the places where a hand stays put while the body moves
@@ -1840,10 +1841,9 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       c.mjcf_.insert(at, bodies);
       // Each holding hand's grip (character.grip): an adhesion actuator on the hand's body, after
       // the joints' motors (their addresses do not change), one per hand, driven by PlaceHandholds.
+      std::vector<int> gripping;  // the gripping hands' bodies, in their actuators' order
       if (character.grip > 0) {
-        m = c.model_.get();  // (reloaded with the supports)
         std::string grips;
-        std::vector<int> gripping;
         for (const Handhold& h : c.handholds_) {
           if (std::find(gripping.begin(), gripping.end(), h.body) != gripping.end()) continue;
           gripping.push_back(h.body);
@@ -1862,9 +1862,8 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
       m = c.model_.get();
       for (size_t h = 0; h < c.handholds_.size(); ++h) {
         c.handholds_[h].mocap = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, fmt::format("handhold{}", h).c_str())];
-        if (character.grip > 0) {
-          c.handholds_[h].grip = mj_name2id(m, mjOBJ_ACTUATOR, fmt::format("grip_{}", mj_id2name(m, mjOBJ_BODY, c.handholds_[h].body)).c_str());
-        }
+        const auto hand = std::find(gripping.begin(), gripping.end(), c.handholds_[h].body);
+        if (hand != gripping.end()) c.handholds_[h].grip = c.num_joint_actuators_ + static_cast<int>(hand - gripping.begin());
       }
       c.hand_geom_.assign(m->ngeom, 0);
       for (int g = 0; g < m->ngeom; ++g) {
