@@ -225,6 +225,8 @@ output:
   stop_on_fall: false        # end the run at the first fall
   skip_leading_jump: true    # a pose jump in the first 3 frames (a T-pose frame): simulate from after
                              # it and write the skipped frames unchanged
+  start_time: 0              # s: simulate from this time on (from the reference's state there); the
+                             # frames before it are written unchanged, and mpjpe counts only the rest
 
 character:
   mass: 70                   # kg, total body mass

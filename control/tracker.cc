@@ -274,6 +274,8 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   if (c.output_fps < 0) throw InputError(f, 0, "expected output.fps >= 0");
   c.stop_on_fall = ReadBool(config["output"]["stop_on_fall"], f, "output.stop_on_fall");
   c.skip_leading_jump = ReadBool(config["output"]["skip_leading_jump"], f, "output.skip_leading_jump");
+  c.start_time = ReadDouble(config["output"]["start_time"], f, "output.start_time");
+  if (!(c.start_time >= 0)) throw InputError(f, LineOf(config["output"]["start_time"]), "expected output.start_time >= 0 (seconds)");
   const double seed = ReadDouble(config["seed"], f, "seed");
   if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
   c.seed = static_cast<uint64_t>(seed);
@@ -343,7 +345,10 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   const double control_dt = control_every * dt;
   // A leading pose jump (CMU's cgspeed files start with a T-pose frame) would start the body with
   // absurd velocities: simulation starts after it, and the skipped frames are written as they are.
-  const int start_frame = tc.skip_leading_jump ? LeadingJumpFrames(clip) : 0;
+  // output.start_time starts it later still, from the reference's state there (its frames before
+  // are written as they are too); the last frame is the latest start.
+  const int start_frame = std::max(tc.skip_leading_jump ? LeadingJumpFrames(clip) : 0,
+                                   std::min(static_cast<int>(std::lround(tc.start_time / clip.motion.frame_time)), clip.motion.num_frames() - 1));
   const double t0 = start_frame * clip.motion.frame_time;
   const double duration = clip.duration() - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
@@ -449,7 +454,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     mpjpe_local_sum += el;
     root_err_sum += re;
     ++frames_measured;
-    result.frame_metrics.push_back({t, e, el, re, static_cast<double>(d->ncon), fell ? 1.0 : 0.0});
+    result.frame_metrics.push_back({t0 + t, e, el, re, static_cast<double>(d->ncon), fell ? 1.0 : 0.0});
     result.motion.frames.push_back(sim_posture);
     if (on_frame) on_frame(t0 + t, m, d);
   };
@@ -550,14 +555,14 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["input"] = clip.source;
   r["translation_scale"] = clip.units.translation_scale;
   r["status"] = status;
-  r["diverged_time_s"] = diverged_time >= 0 ? nlohmann::ordered_json(diverged_time) : nlohmann::ordered_json(nullptr);
+  r["diverged_time_s"] = diverged_time >= 0 ? nlohmann::ordered_json(t0 + diverged_time) : nlohmann::ordered_json(nullptr);
   r["frames"] = result.motion.num_frames();
   r["duration_s"] = duration;
   r["start_frame"] = start_frame;
   r["simulated_s"] = simulated;
   r["success"] = !fell && status == "ok" && next_record == n_out;
   r["fell"] = fell;
-  r["fall_time_s"] = fell ? nlohmann::ordered_json(fall_time) : nlohmann::ordered_json(nullptr);
+  r["fall_time_s"] = fell ? nlohmann::ordered_json(t0 + fall_time) : nlohmann::ordered_json(nullptr);
   r["mpjpe_m"] = frames_measured ? mpjpe_sum / frames_measured : 0.0;
   r["mpjpe_local_m"] = frames_measured ? mpjpe_local_sum / frames_measured : 0.0;
   r["root_pos_error_m"] = frames_measured ? root_err_sum / frames_measured : 0.0;

@@ -170,6 +170,8 @@ struct TrackConfig {
   bool stop_on_fall = false;
   // Start simulating after a pose jump in the first frames (a T-pose frame); see tracker.cc.
   bool skip_leading_jump = true;
+  // output.start_time (s): simulate from this time on, starting from the reference's state there.
+  double start_time = 0;
   uint64_t seed = 0;
 };
 

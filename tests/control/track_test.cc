@@ -430,6 +430,45 @@ TEST(Track, ALeadingTPoseFrameIsSkippedAtAnyFrameRate) {
   EXPECT_EQ(Track(clip, config).report["start_frame"].get<int>(), 1);
 }
 
+TEST(Track, AStartTimeSimulatesFromTheReferencesStateThere) {
+  // output.start_time 0.5 s of a 30 Hz walk: frame 15 is the start. The frames before it are the
+  // input's, bit for bit; the first simulated one is the reference's there (the body is put down
+  // on the ground at the start: within a centimetre); the per-frame metrics and a fall's time are
+  // the clip's times.
+  const model::Clip clip = WalkFrames(30, 0);
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "control.assist.enabled=true");
+  SetConfigValue(config, "output.start_time=0.5");
+  const TrackResult r = Track(clip, config);
+  EXPECT_EQ(r.report["start_frame"].get<int>(), 15);
+  ASSERT_EQ(r.motion.frames.size(), clip.motion.frames.size());
+  for (int f = 0; f < 15; ++f) {
+    EXPECT_EQ(r.motion.frames[f].root_position, clip.motion.frames[f].root_position) << f;
+    EXPECT_EQ(r.motion.frames[f].root_orientation.coeffs(), clip.motion.frames[f].root_orientation.coeffs()) << f;
+    for (size_t j = 0; j < clip.motion.frames[f].joint_rotations.size(); ++j) {
+      EXPECT_EQ(r.motion.frames[f].joint_rotations[j].coeffs(), clip.motion.frames[f].joint_rotations[j].coeffs()) << f << " " << j;
+    }
+  }
+  ASSERT_FALSE(r.frame_metrics.empty());
+  EXPECT_NEAR(r.frame_metrics.front()[0], 0.5, 1e-9);
+  EXPECT_LT(r.frame_metrics.front()[1], 0.01);
+  EXPECT_EQ(r.frame_metrics.size(), clip.motion.frames.size() - 15);
+  // A body with a twentieth of its strength falls, after its start.
+  YAML::Node unassisted = DefaultConfig();
+  SetConfigValue(unassisted, "output.start_time=0.5");
+  SetConfigValue(unassisted, "character.strength_scale=0.05");
+  SetConfigValue(unassisted, "output.stop_on_fall=true");
+  const TrackResult fallen = Track(clip, unassisted);
+  ASSERT_TRUE(fallen.report["fell"].get<bool>());
+  EXPECT_GT(fallen.report["fall_time_s"].get<double>(), 0.5);
+  EXPECT_EQ(fallen.frame_metrics.front()[0], r.frame_metrics.front()[0]);
+  // A start past the end starts at the last frame; a negative one is an error.
+  SetConfigValue(config, "output.start_time=100");
+  EXPECT_EQ(Track(clip, config).report["start_frame"].get<int>(), static_cast<int>(clip.motion.frames.size()) - 1);
+  SetConfigValue(config, "output.start_time=-1");
+  EXPECT_THROW(ReadTrackConfig(config), InputError);
+}
+
 TEST(Track, BadControlValuesAreRejected) {
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.feedforward_max_ratio=2");
