@@ -227,6 +227,8 @@ output:
                              # it and write the skipped frames unchanged
   start_time: 0              # s: simulate from this time on (from the reference's state there); the
                              # frames before it are written unchanged, and mpjpe counts only the rest
+  end_time: 0                # s: simulate up to this time (0: the clip's end); the frames after it
+                             # are written unchanged
 
 character:
   mass: 70                   # kg, total body mass

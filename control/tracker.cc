@@ -276,6 +276,11 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.skip_leading_jump = ReadBool(config["output"]["skip_leading_jump"], f, "output.skip_leading_jump");
   c.start_time = ReadDouble(config["output"]["start_time"], f, "output.start_time");
   if (!(c.start_time >= 0)) throw InputError(f, LineOf(config["output"]["start_time"]), "expected output.start_time >= 0 (seconds)");
+  c.end_time = ReadDouble(config["output"]["end_time"], f, "output.end_time");
+  if (!(c.end_time >= 0)) throw InputError(f, LineOf(config["output"]["end_time"]), "expected output.end_time >= 0 (seconds; 0: the clip's end)");
+  if (c.end_time > 0 && c.end_time <= c.start_time) {
+    throw InputError(f, LineOf(config["output"]["end_time"]), fmt::format("expected output.end_time after output.start_time ({} s), got {} s", c.start_time, c.end_time));
+  }
   const double seed = ReadDouble(config["seed"], f, "seed");
   if (seed < 0 || seed != std::floor(seed)) throw InputError(f, LineOf(config["seed"]), "expected a non-negative whole seed");
   c.seed = static_cast<uint64_t>(seed);
@@ -350,7 +355,11 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   const int start_frame = std::max(tc.skip_leading_jump ? LeadingJumpFrames(clip) : 0,
                                    std::min(static_cast<int>(std::lround(tc.start_time / clip.motion.frame_time)), clip.motion.num_frames() - 1));
   const double t0 = start_frame * clip.motion.frame_time;
-  const double duration = clip.duration() - t0;
+  // output.end_time ends it earlier (the search's look-ahead ends there too); the frames after it
+  // are written as they are.
+  const double t_stop = tc.end_time > 0 ? std::min(tc.end_time, clip.duration()) : clip.duration();
+  if (tc.end_time > 0 && t_stop <= t0) throw InputError(clip.source, 0, fmt::format("output.end_time {} s is not after the simulation's start at {} s", tc.end_time, t0));
+  const double duration = t_stop - t0;
   const long n_steps = static_cast<long>(std::ceil(duration / dt - 1e-9));
 
   // In a belt's frame that speeds up or slows down every body feels the frame's inertia.
@@ -541,6 +550,14 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     while (next_record < n_out && next_record * out_dt <= t_end + 0.5 * dt) {
       record(next_record * out_dt);
       ++next_record;
+    }
+  }
+  if (status == "ok" && !(fell && tc.stop_on_fall)) {
+    // After output.end_time: the input's frames.
+    for (long k = std::lround((t0 + n_out * out_dt) / out_dt); k * out_dt <= clip.duration() + 1e-9; ++k) {
+      model::Posture p;
+      clip.Sample(k * out_dt, &p);
+      result.motion.frames.push_back(p);
     }
   }
   if (progress) progress(duration, duration);

@@ -172,6 +172,8 @@ struct TrackConfig {
   bool skip_leading_jump = true;
   // output.start_time (s): simulate from this time on, starting from the reference's state there.
   double start_time = 0;
+  // output.end_time (s): simulate up to this time (0: the clip's end).
+  double end_time = 0;
   uint64_t seed = 0;
 };
 

@@ -462,6 +462,18 @@ TEST(Track, AStartTimeSimulatesFromTheReferencesStateThere) {
   ASSERT_TRUE(fallen.report["fell"].get<bool>());
   EXPECT_GT(fallen.report["fall_time_s"].get<double>(), 0.5);
   EXPECT_EQ(fallen.frame_metrics.front()[0], r.frame_metrics.front()[0]);
+  // output.end_time 1.0 s: frames 15-30 are simulated (the same bits as before up to there: the
+  // assisted spd law has no look-ahead), the rest are the input's (sampled at their times).
+  YAML::Node part = YAML::Clone(config);
+  SetConfigValue(part, "output.end_time=1.0");
+  const TrackResult p = Track(clip, part);
+  ASSERT_EQ(p.motion.frames.size(), clip.motion.frames.size());
+  ASSERT_EQ(p.frame_metrics.size(), 16u);
+  for (int f = 0; f <= 30; ++f) EXPECT_EQ(p.motion.frames[f].root_position, r.motion.frames[f].root_position) << f;
+  for (size_t f = 31; f < clip.motion.frames.size(); ++f) EXPECT_LT((p.motion.frames[f].root_position - clip.motion.frames[f].root_position).norm(), 1e-12) << f;
+  EXPECT_NEAR(p.report["duration_s"].get<double>(), 0.5, 1e-9);
+  SetConfigValue(part, "output.end_time=0.4");  // before the start
+  EXPECT_THROW(ReadTrackConfig(part), InputError);
   // A start past the end starts at the last frame; a negative one is an error.
   SetConfigValue(config, "output.start_time=100");
   EXPECT_EQ(Track(clip, config).report["start_frame"].get<int>(), static_cast<int>(clip.motion.frames.size()) - 1);
