@@ -476,6 +476,9 @@ constexpr double kHoldSlide = 0.05, kHoldRise = 0.03, kHoldMinSeconds = 0.5, kHo
 constexpr double kHoldMinHeight = 0.3;
 // A handhold is there this long (s) before and after its hold (a hand reaching for it lands on it).
 constexpr double kHoldMargin = 0.1;
+// A hand that lets go of a hold and takes hold again where its cells overlap within this long (s,
+// from the one's end to the other's start, margins included) held on in between (InferHandholds).
+constexpr double kHoldBridge = 1.0;
 // Where a handhold is parked while no hand holds it (world m, far below the floor).
 constexpr double kHoldParked = -100.0;
 
@@ -748,6 +751,25 @@ std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
       i = j;
     }
   }
+  // A hand that takes hold again where it held (their cells overlap) soon after letting go held on
+  // in between: its grip changed, and so did the hand's height over the hold. louise's right hand
+  // rests on the treadmill's rail at 0.96 m until 7.91 s and holds it at 1.04 m from 8.67 s; in
+  // between it rises 8 cm while her weight is on it (her centre of mass 15 cm to that side of the
+  // line through her stance foot and other hand). The later hold is there from the earlier one's
+  // end, its top going from the earlier one's to its own.
+  for (size_t b = 0; b < holds.size(); ++b) {
+    for (size_t a = b; a-- > 0;) {
+      if (holder[a] != holder[b] || spans[a][1] >= spans[b][0]) continue;
+      if ((spans[b][0] - spans[a][1]) * ms.frame_dt > kHoldBridge) break;
+      const bool overlap = std::any_of(holds[b].cells.begin(), holds[b].cells.end(), [&](const auto& cell) { return holds[a].cells.count(cell.first) > 0; });
+      if (!overlap) continue;
+      holds[b].rise = holds[a].cells.begin()->second - holds[b].cells.begin()->second;
+      holds[b].rise_end = holds[b].t0;
+      spans[b][0] = spans[a][1];
+      holds[b].t0 = spans[b][0] * ms.frame_dt;
+      break;
+    }
+  }
   // A cell any other colliding geom sinks into (more than kHoldSink below its top, above its
   // bottom) while the hold is there has no handhold: something passes through where the hold
   // would be. The holding hand itself does not count: where it dips under the top in the margin
@@ -755,9 +777,9 @@ std::vector<Handhold> InferHandholds(const MotionSamples& ms) {
   for (size_t h = 0; h < holds.size(); ++h) {
     for (auto it = holds[h].cells.begin(); it != holds[h].cells.end();) {
       const auto [cx, cy] = SupportCellOfKey(it->first);
-      const double top = it->second;
       bool clear = true;
       for (int i = spans[h][0]; i <= spans[h][1] && clear; ++i) {
+        const double top = it->second + holds[h].TopOffset(i * ms.frame_dt);
         for (size_t g = 0; g < ms.frames[i].size(); ++g) {
           if (g == holder[h]) continue;
           const GeomSample& s = ms.frames[i][g];
@@ -791,7 +813,7 @@ void CompiledModel::PlaceHandholds(mjData* d, double t) const {
     const bool there = t >= h.t0 && t <= h.t1;
     p[0] = there ? shift.x() : 0.0;
     p[1] = there ? shift.y() : 0.0;
-    p[2] = there ? 0.0 : kHoldParked;
+    p[2] = there ? h.TopOffset(t) : kHoldParked;
     if (there && h.grip >= 0) d->ctrl[h.grip] = 1;
   }
 }
@@ -872,7 +894,7 @@ double CompiledModel::GeomHeightAboveSupport(const mjData* d, int g) const {
       const double* p = d->mocap_pos + 3 * h.mocap;
       if (p[2] == kHoldParked) continue;
       const auto it = h.cells.find(SupportKey(SupportCellIndex(d->geom_xpos[3 * g] - p[0]), SupportCellIndex(d->geom_xpos[3 * g + 1] - p[1])));
-      if (it != h.cells.end() && low >= it->second - kHandholdThickness) height = std::min(height, low - it->second);
+      if (it != h.cells.end() && low >= it->second + p[2] - kHandholdThickness) height = std::min(height, low - it->second - p[2]);
     }
   }
   return height;

@@ -126,6 +126,12 @@ struct SegmentInfo {
 // cells are in the world, where the clip is off any belt.
 struct Handhold {
   double t0 = 0, t1 = 0;
+  // A hold bridged from an earlier one of the same hand at the same place (the hand let go and took
+  // hold there again within kHoldBridge: it held on in between, its grip changing): from t0 to
+  // rise_end its slab's top goes linearly from `rise` (m, relative to its cells' tops) to them.
+  double rise = 0, rise_end = 0;
+  // The slab's top at time t relative to its cells' tops (m).
+  double TopOffset(double t) const { return rise_end > t0 && t < rise_end ? rise * (rise_end - t) / (rise_end - t0) : 0.0; }
   std::unordered_map<int64_t, double> cells;  // SupportKey(cell) -> the slab's top (world m)
   int mocap = -1;                              // its mocap body's index in mjData::mocap_pos
   int body = -1;                               // the holding hand's body

@@ -1462,6 +1462,42 @@ TEST(Compile, AHandThatStaysPutWhileTheBodyMovesOnItIsAHandhold) {
   EXPECT_THROW(ReadPhysicsOptions(off, "config", true), InputError);
 }
 
+TEST(Compile, AHandThatTakesHoldAgainWhereItHeldHeldOnInBetween) {
+  // The hand rests at (0.3, 0, 1.00) m until 0.6 s, goes 8 cm aside and 8 cm up by 0.9 s, comes
+  // back by 1.2 s and rests there at 1.08 m, the body moving on at 0.15 m/s. Two holds, their cells
+  // overlapping: the first to 0.71 s (its hand 3 cm up; there to 0.81 s), the second from 1.02 s
+  // (the first frame within 5 cm of where it rests; there from 0.92 s). The hand held on in
+  // between: the second is there from 0.81 s, its top going from the first's (0.96 m) at 0.81 s
+  // to its own (1.04 m) at 0.92 s.
+  auto regrips = [](double x_rest) {
+    return [x_rest](double t) {
+      if (t < 0.6) return Eigen::Vector3d(0.3, 0.0, 1.0);
+      if (t < 0.9) return Eigen::Vector3d(0.3 + 0.08 * (t - 0.6) / 0.3, 0.0, 1.0 + 0.08 * (t - 0.6) / 0.3);
+      if (t < 1.2) return Eigen::Vector3d(0.38 + (x_rest - 0.38) * (t - 0.9) / 0.3, 0.0, 1.08);
+      return Eigen::Vector3d(x_rest, 0.0, 1.08);
+    };
+  };
+  auto moves = [](double t) { return Eigen::Vector2d(0.15 * t, 0.0); };
+  const auto found = InferHandholds(HandSamples(regrips(0.3), moves));
+  ASSERT_EQ(found.size(), 2u);
+  EXPECT_NEAR(found[0].t1, 0.81, 0.015);
+  EXPECT_EQ(found[0].rise, 0.0);
+  EXPECT_NEAR(found[1].t0, found[0].t1, 1e-12);
+  EXPECT_NEAR(found[1].rise_end, 0.92, 0.015);
+  EXPECT_NEAR(found[0].cells.begin()->second, 0.96, 1e-9);
+  EXPECT_NEAR(found[1].cells.begin()->second, 1.04, 1e-9);
+  EXPECT_NEAR(found[1].rise, -0.08, 1e-9);
+  EXPECT_NEAR(found[1].TopOffset(found[1].t0), -0.08, 1e-9);
+  EXPECT_NEAR(found[1].TopOffset(0.5 * (found[1].t0 + found[1].rise_end)), -0.04, 1e-9);
+  EXPECT_EQ(found[1].TopOffset(1.0), 0.0);
+  // Coming to rest 30 cm further on (x 0.6 m, cells apart from the first's): a new hold, not
+  // bridged, there from 0.1 s before its run.
+  const auto moved = InferHandholds(HandSamples(regrips(0.6), moves));
+  ASSERT_EQ(moved.size(), 2u);
+  EXPECT_EQ(moved[1].rise, 0.0);
+  EXPECT_GT(moved[1].t0, found[0].t1 + 0.2);
+  EXPECT_EQ(moved[1].TopOffset(moved[1].t0), 0.0);
+}
 
 TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
   // arena_louise steps up onto a treadmill at 8.0-8.8 s with her left hand on its console, 1.1 m
@@ -1498,7 +1534,7 @@ TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
       c.PlaceHandholds(d.get(), t);
       mj_kinematics(m, d.get());
       int there = 0;
-      for (const Handhold& h : c.handholds()) there += d->mocap_pos[3 * h.mocap + 2] == 0.0 ? 1 : 0;
+      for (const Handhold& h : c.handholds()) there += d->mocap_pos[3 * h.mocap + 2] > -1.0 ? 1 : 0;
       EXPECT_EQ(there > 0, t > 5);
       bool resting = false;
       for (const SegmentInfo& seg : c.segments()) {
@@ -1516,6 +1552,21 @@ TEST(Compile, LouiseLeansOnTheTreadmillsConsoleWithHerHands) {
     int rails = 0;
     for (const Handhold& h : c.handholds()) rails += h.t0 <= 9.5 && h.t1 >= 9.5 ? 1 : 0;
     EXPECT_EQ(rails, 2);
+    // At 8.3 s, stepping up onto the deck, her right hand is on the rail it rested on at 0.96 m
+    // until 7.91 s and holds at 1.04 m from 8.67 s: that hold is there from 7.91 s, its top 4-7 cm
+    // under its own at 8.3 s. Her left hand's holds (elsewhere) are not bridged.
+    int bridged = 0;
+    for (const Handhold& h : c.handholds()) {
+      if (h.rise == 0) continue;
+      ++bridged;
+      EXPECT_NEAR(h.t0, 7.91, 0.01);
+      EXPECT_NEAR(h.rise_end, 8.67, 0.01);
+      EXPECT_NEAR(h.rise, -0.077, 0.005);
+      EXPECT_LT(h.TopOffset(8.3), -0.035);
+      EXPECT_GT(h.TopOffset(8.3), -0.045);
+      EXPECT_EQ(h.TopOffset(8.7), 0.0);
+    }
+    EXPECT_EQ(bridged, 1);
     // The handholds' bodies are scenery, not the character's: parked 100 m down (at 3 s), they
     // are not its lowest point.
     int mocap_bodies = 0;
