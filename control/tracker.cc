@@ -421,6 +421,15 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   // The grips (character.grip): the impulse (N·s) they pulled with while their hand touched
   // something, and the time (s) any did.
   double grip_impulse = 0, grip_time = 0;
+  // A bridged handhold's slab moving up (sim::Handhold::TopOffset) does work on the hand on it:
+  // its force on the body times its velocity (J).
+  double hold_work = 0;
+  std::vector<int> hold_of_body(m->nbody, -1);
+  for (size_t h = 0; h < compiled.handholds().size(); ++h) {
+    const sim::Handhold& hold = compiled.handholds()[h];
+    if (hold.rise == 0) continue;
+    for (int b = 0; b < m->nbody; ++b) hold_of_body[b] = m->body_mocapid[b] == hold.mocap && hold.mocap >= 0 ? static_cast<int>(h) : hold_of_body[b];
+  }
   internal::ControlStats stats;
   stats.saturated_per_actuator.assign(nu, 0);
   const internal::RefStep* ref = nullptr;
@@ -528,6 +537,19 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
         contact_time += dt;
       }
     }
+    for (int ci = 0; ci < d->ncon; ++ci) {
+      const mjContact& con = d->contact[ci];
+      const int h1 = hold_of_body[m->geom_bodyid[con.geom1]], h2 = hold_of_body[m->geom_bodyid[con.geom2]];
+      if (h1 < 0 && h2 < 0) continue;
+      const double rate = compiled.handholds()[h1 >= 0 ? h1 : h2].TopRate(t0 + d->time - dt);
+      if (rate == 0) continue;
+      mjtNum f[6];
+      mj_contactForce(m, d, ci, f);
+      // The contact force in the world, on geom2 (the frame's normal points from geom1 to geom2).
+      double fz = 0;
+      for (int k = 0; k < 3; ++k) fz += con.frame[3 * k + 2] * f[k];
+      hold_work += (h1 >= 0 ? fz : -fz) * rate * dt;
+    }
     bool gripping = false;
     for (int a = compiled.num_joint_actuators(); a < nu; ++a) {
       if (d->ctrl[a] <= 0) continue;
@@ -596,6 +618,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["torque_saturation_fraction"] = stats.samples ? static_cast<double>(stats.saturated) / stats.samples : 0.0;
   r["assist_impulse_Ns"] = assist_impulse;
   r["grip_impulse_Ns"] = grip_impulse;
+  r["hold_rise_work_J"] = hold_work;
   r["grip_s"] = grip_time;
   {
     // The actuators most often at their strength limit (name: fraction of control steps).

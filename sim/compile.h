@@ -132,6 +132,8 @@ struct Handhold {
   double rise = 0, rise_end = 0;
   // The slab's top at time t relative to its cells' tops (m).
   double TopOffset(double t) const { return rise_end > t0 && t < rise_end ? rise * (rise_end - t) / (rise_end - t0) : 0.0; }
+  // How fast (m/s) the slab's top moves up at time t.
+  double TopRate(double t) const { return rise_end > t0 && t >= t0 && t < rise_end ? -rise / (rise_end - t0) : 0.0; }
   std::unordered_map<int64_t, double> cells;  // SupportKey(cell) -> the slab's top (world m)
   int mocap = -1;                              // its mocap body's index in mjData::mocap_pos
   int body = -1;                               // the holding hand's body

@@ -344,6 +344,27 @@ TEST(Track, AGripPullsOnlyWhileItsHandTouchesItsHold) {
   EXPECT_LE(impulse, 600 * held + 1e-6);
 }
 
+TEST(Track, ABridgedHoldsRisingSlabDoesWorkOnTheHandOnIt) {
+  // arena_louise at 7.6-8.8 s with root assistance: her right hand on the rail's bridged hold,
+  // whose slab rises 7.7 cm at 7.91-8.67 s (sim::Handhold::TopOffset). What it does on the hand is
+  // reported: positive (it lifts), and under her whole weight over those 7.7 cm (53 J). After the
+  // rise (from 8.7 s), or without handholds, none.
+  CHARSIM_REQUIRE_SHARED();
+  const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/train/arena_louise.bvh");
+  auto work = [&](const std::vector<std::string>& sets) {
+    YAML::Node config = DefaultConfig();
+    SetConfigValue(config, "control.assist.enabled=true");
+    SetConfigValue(config, "output.end_time=8.8");
+    for (const std::string& s : sets) SetConfigValue(config, s);
+    return Track(clip, config).report["hold_rise_work_J"].get<double>();
+  };
+  const double rising = work({"output.start_time=7.6"});
+  EXPECT_GT(rising, 0.5);
+  EXPECT_LT(rising, 70 * 9.81 * 0.077);
+  EXPECT_EQ(work({"output.start_time=8.7"}), 0.0);
+  EXPECT_EQ(work({"output.start_time=7.6", "sim.handholds=off"}), 0.0);
+}
+
 TEST(Track, AssistedCmuWalkTracksTheMotion) {
   CHARSIM_REQUIRE_SHARED();
   const TrackResult r = TrackWith(charsim::testing::SharedDir() + "/mocap/train/cmu_12_01_walk.bvh", {"control.assist.enabled=true"});
