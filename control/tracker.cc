@@ -427,8 +427,10 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   std::vector<int> hold_of_body(m->nbody, -1);
   for (size_t h = 0; h < compiled.handholds().size(); ++h) {
     const sim::Handhold& hold = compiled.handholds()[h];
-    if (hold.rise == 0) continue;
-    for (int b = 0; b < m->nbody; ++b) hold_of_body[b] = m->body_mocapid[b] == hold.mocap && hold.mocap >= 0 ? static_cast<int>(h) : hold_of_body[b];
+    if (hold.rise == 0 || hold.mocap < 0) continue;
+    for (int b = 0; b < m->nbody; ++b) {
+      if (m->body_mocapid[b] == hold.mocap) hold_of_body[b] = static_cast<int>(h);
+    }
   }
   internal::ControlStats stats;
   stats.saturated_per_actuator.assign(nu, 0);
