@@ -526,7 +526,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
       fell = true;
       fall_time = d->time;
     }
-    // Contacts with the ground and the supports: penetration, foot skate.
+    // Contacts with the ground, the supports and the handholds: penetration, foot skate, and the
+    // work a bridged hold's rising slab does on the hand on it.
     for (int ci = 0; ci < d->ncon; ++ci) {
       const mjContact& con = d->contact[ci];
       const int other = internal::BodyGeomOnGround(m, con);
@@ -538,19 +539,16 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
         skate_travel += (pos - prev_body_pos[body]).head<2>().norm();
         contact_time += dt;
       }
-    }
-    for (int ci = 0; ci < d->ncon; ++ci) {
-      const mjContact& con = d->contact[ci];
-      const int h1 = hold_of_body[m->geom_bodyid[con.geom1]], h2 = hold_of_body[m->geom_bodyid[con.geom2]];
-      if (h1 < 0 && h2 < 0) continue;
-      const double rate = compiled.handholds()[h1 >= 0 ? h1 : h2].TopRate(t0 + d->time - dt);
-      if (rate == 0) continue;
-      mjtNum f[6];
-      mj_contactForce(m, d, ci, f);
-      // The contact force in the world, on geom2 (the frame's normal points from geom1 to geom2).
-      double fz = 0;
-      for (int k = 0; k < 3; ++k) fz += con.frame[3 * k + 2] * f[k];
-      hold_work += (h1 >= 0 ? fz : -fz) * rate * dt;
+      const int hold = hold_of_body[m->geom_bodyid[other == con.geom1 ? con.geom2 : con.geom1]];
+      const double rate = hold < 0 ? 0.0 : compiled.handholds()[hold].TopRate(t0 + d->time - dt);
+      if (rate != 0) {
+        mjtNum f[6];
+        mj_contactForce(m, d, ci, f);
+        // The contact force in the world acts on geom2 (the frame's normal points from geom1 to geom2).
+        double fz = 0;
+        for (int k = 0; k < 3; ++k) fz += con.frame[3 * k + 2] * f[k];
+        hold_work += (other == con.geom2 ? fz : -fz) * rate * dt;
+      }
     }
     bool gripping = false;
     for (int a = compiled.num_joint_actuators(); a < nu; ++a) {
