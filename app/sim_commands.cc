@@ -118,6 +118,7 @@ int RunTrack(const TrackOptions& o) {
     });
   }
   const auto& r = result.report;
+  for (const auto& w : r["reference_warnings"]) std::cerr << "charsim: warning: " << input << ": " << w.get<std::string>() << "\n";
   if (!o.quiet) {
     std::cout << fmt::format(
         "charsim track: {} ({:.2f} s, {} frames) with {} at {} kg. {}{} mpjpe {:.3f} m (local {:.3f} m), root error {:.3f} m, "

@@ -14,12 +14,16 @@
 #include "model/kinematics.h"
 #include "model/yaml_util.h"
 #include "sim/belt.h"
+#include "sim/plausibility.h"
 
 namespace charsim::control {
 namespace {
 
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
+
+// The report warns of a reference that floats (sim::ReferencePhysics::floating_s) this long (s).
+constexpr double kFloatingWarnSeconds = 0.2;
 
 }  // namespace
 
@@ -613,6 +617,25 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
       seg[compiled.skeleton().segments()[measured[i]].name] = frames_measured ? segment_err_sum[i] / frames_measured : 0.0;
     }
     r["segment_errors_m"] = seg;
+  }
+  {
+    // How physically the reference itself moves (sim/plausibility.h), and what that says of it.
+    const sim::ReferencePhysics ref = sim::AssessReference(compiled, clip.motion);
+    r["reference_flight_s"] = ref.flight_s;
+    r["reference_flight_accel_m_s2"] = ref.flight_s > 0 ? nlohmann::ordered_json(ref.flight_accel) : nlohmann::ordered_json(nullptr);
+    r["reference_floating_s"] = ref.floating_s;
+    r["reference_time_scale"] = ref.time_scale;
+    nlohmann::ordered_json warnings = nlohmann::ordered_json::array();
+    if (ref.time_scale != 1) {
+      warnings.push_back(fmt::format("its centre of mass falls at {:.1f} m/s² in its {:.2f} s of flight, under gravity {:.2f}: it plays {} than it was captured "
+                                     "(a frame time of {:.6g} s, not {:.6g}, would make it fall at gravity)",
+                                     ref.flight_accel, ref.flight_s, ref.gravity, ref.time_scale > 1 ? "faster" : "slower",
+                                     clip.motion.frame_time * ref.time_scale, clip.motion.frame_time));
+    }
+    if (ref.floating_s >= kFloatingWarnSeconds) {
+      warnings.push_back(fmt::format("its body is off the ground and everything it stands on for {:.2f} s without falling (hovering feet)", ref.floating_s));
+    }
+    r["reference_warnings"] = warnings;
   }
   r["max_torque_ratio"] = stats.max_ratio;
   r["torque_saturation_fraction"] = stats.samples ? static_cast<double>(stats.saturated) / stats.samples : 0.0;

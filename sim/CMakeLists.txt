@@ -1,5 +1,5 @@
 # charsim::sim: compiling skeletons to MuJoCo, stepping, recording. Depends on model/ and MuJoCo.
-add_library(charsim_sim belt.cc character.cc compile.cc roles.cc)
+add_library(charsim_sim belt.cc character.cc compile.cc plausibility.cc roles.cc)
 add_library(charsim::sim ALIAS charsim_sim)
 set_target_properties(charsim_sim PROPERTIES EXPORT_NAME sim OUTPUT_NAME charsim_sim)
 target_link_libraries(charsim_sim PUBLIC charsim::model mujoco::mujoco PRIVATE fmt::fmt)

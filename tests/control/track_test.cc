@@ -344,6 +344,39 @@ TEST(Track, AGripPullsOnlyWhileItsHandTouchesItsHold) {
   EXPECT_LE(impulse, 600 * held + 1e-6);
 }
 
+TEST(Track, TheReportSaysHowPhysicallyTheReferenceMoves) {
+  // sim/plausibility.h in the report: hops whose flights fall at 1.44 g (played 1.2 times faster
+  // than they were made) are flagged with the frame time they would need; the same hops at
+  // gravity are not. Over the whole clip, however little of it is simulated.
+  auto hops = [](double g) {
+    return [g](double t) {
+      const double u = std::fmod(t, 0.5);
+      return Eigen::Vector3d(0, 0, t < 1.0 || u < 0.15 ? 0.0 : 0.5 * g * (u - 0.15) * (0.5 - u));
+    };
+  };
+  YAML::Node config = DefaultConfig();
+  SetConfigValue(config, "output.end_time=0.1");
+  const nlohmann::ordered_json fast = Track(testing::MovedStand(3.0, hops(1.44 * 9.81)), config).report;
+  EXPECT_NEAR(fast["reference_flight_s"].get<double>(), 4 * 20 / 60.0, 1e-9);  // four flights, 20 frames of each 3 cm up
+  EXPECT_NEAR(fast["reference_flight_accel_m_s2"].get<double>(), 1.44 * 9.81, 1e-4);
+  EXPECT_NEAR(fast["reference_time_scale"].get<double>(), 1.2, 1e-6);
+  EXPECT_EQ(fast["reference_floating_s"].get<double>(), 0.0);
+  ASSERT_EQ(fast["reference_warnings"].size(), 1u);
+  const std::string warning = fast["reference_warnings"][0].get<std::string>();
+  EXPECT_NE(warning.find("falls at 14.1 m/s²"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("plays faster"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("a frame time of 0.02 s, not 0.0166667"), std::string::npos) << warning;
+  const nlohmann::ordered_json real = Track(testing::MovedStand(3.0, hops(9.81)), config).report;
+  EXPECT_NEAR(real["reference_flight_accel_m_s2"].get<double>(), 9.81, 1e-4);
+  EXPECT_EQ(real["reference_time_scale"].get<double>(), 1.0);
+  EXPECT_TRUE(real["reference_warnings"].empty());
+  // Standing: no flights (null), nothing to say.
+  const nlohmann::ordered_json still = Track(testing::MovedStand(3.0, [](double) { return Eigen::Vector3d::Zero(); }), config).report;
+  EXPECT_TRUE(still["reference_flight_accel_m_s2"].is_null());
+  EXPECT_EQ(still["reference_flight_s"].get<double>(), 0.0);
+  EXPECT_TRUE(still["reference_warnings"].empty());
+}
+
 TEST(Track, ABridgedHoldsRisingSlabDoesWorkOnTheHandOnIt) {
   // arena_louise at 7.6-8.8 s with root assistance: her right hand on the rail's bridged hold,
   // whose slab rises 7.7 cm at 7.91-8.67 s (sim::Handhold::TopOffset). What it does on the hand is

@@ -1,0 +1,116 @@
+#include "sim/plausibility.h"
+
+#include <mujoco/mujoco.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace charsim::sim {
+namespace {
+
+// Twice the quadratic coefficient of the least-squares parabola z(t) = a + b t + c t² through
+// heights[first..last] at `dt` apart, negated: the downward acceleration.
+double FallAcceleration(const std::vector<double>& heights, int first, int last, double dt, double* rms) {
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  const double mid = 0.5 * (first + last);
+  for (int f = first; f <= last; ++f) {
+    const double t = (f - mid) * dt;  // centred: a better-conditioned system
+    const Eigen::Vector3d basis(1, t, t * t);
+    normal += basis * basis.transpose();
+    rhs += basis * heights[f];
+  }
+  const Eigen::Vector3d coef = normal.ldlt().solve(rhs);
+  if (rms) {
+    double sum = 0;
+    for (int f = first; f <= last; ++f) {
+      const double t = (f - mid) * dt;
+      const double r = heights[f] - (coef[0] + coef[1] * t + coef[2] * t * t);
+      sum += r * r;
+    }
+    *rms = std::sqrt(sum / (last - first + 1));
+  }
+  return -2 * coef[2];
+}
+
+}  // namespace
+
+ReferencePhysics AssessReference(const CompiledModel& c, const model::Motion& motion) {
+  ReferencePhysics out;
+  const mjModel* m = c.model();
+  out.gravity = -m->opt.gravity[2];
+  const int n = motion.num_frames();
+  if (n == 0) return out;
+  MjDataPtr data(mj_makeData(m));
+  mjData* d = data.get();
+  double body_mass = 0;
+  for (int b = 0; b < m->nbody; ++b) {
+    if (!IsWorldBody(m, b)) body_mass += m->body_mass[b];
+  }
+  std::vector<double> com_z(n, 0.0);
+  std::vector<double> lowest(n, 0.0);  // per frame: the lowest height of a body geom above its support
+  std::vector<double> hint(m->nq, 0.0);
+  for (int f = 0; f < n; ++f) {
+    c.PostureToQpos(motion.frames[f], f > 0 ? hint.data() : nullptr, d->qpos);
+    std::copy(d->qpos, d->qpos + m->nq, hint.begin());
+    c.PlaceHandholds(d, f * motion.frame_time);
+    mj_kinematics(m, d);
+    double z = 0;
+    for (int b = 0; b < m->nbody; ++b) {
+      if (!IsWorldBody(m, b)) z += m->body_mass[b] * d->xipos[3 * b + 2];
+    }
+    com_z[f] = body_mass > 0 ? z / body_mass : 0.0;
+    double low = std::numeric_limits<double>::infinity();
+    for (int g = 0; g < m->ngeom; ++g) {
+      if (IsBodyGeom(m, g)) low = std::min(low, c.GeomHeightAboveSupport(d, g));
+    }
+    lowest[f] = low;
+  }
+  // Heights count from the level the body is down to in kStandingQuantile of the frames, where
+  // that is above the floor: sim.floor lowest puts the floor under the deepest dip of a mocap foot,
+  // a few centimetres under every stance.
+  std::vector<double> sorted = lowest;
+  const size_t q = std::min(sorted.size() - 1, static_cast<size_t>(kStandingQuantile * sorted.size()));
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(q), sorted.end());
+  const double level = std::isfinite(sorted[q]) ? std::max(0.0, sorted[q]) : 0.0;
+  std::vector<char> airborne(n, 0);
+  for (int f = 0; f < n; ++f) airborne[f] = std::isfinite(lowest[f]) && lowest[f] - level > kAirborneHeight;
+  const double dt = motion.frame_time;
+  double flight_weighted = 0;
+  int flight_frames = 0, floating_frames = 0;
+  for (int f = 0; f < n;) {
+    if (!airborne[f]) {
+      ++f;
+      continue;
+    }
+    int last = f;
+    while (last + 1 < n && airborne[last + 1]) ++last;
+    const int frames = last - f + 1;
+    if (frames >= kAirborneMinFrames && (frames - 1) * dt >= kAirborneMinSeconds) {
+      AirborneRun run;
+      run.first = f;
+      run.last = last;
+      run.fall_accel = FallAcceleration(com_z, f, last, dt, &run.fit_rms);
+      run.flight = run.fall_accel >= kFlightGravityFraction * out.gravity && run.fit_rms <= kFlightFitRms;
+      if (run.flight) {
+        flight_frames += frames;
+        flight_weighted += frames * run.fall_accel;
+      } else {
+        floating_frames += frames;
+      }
+      out.runs.push_back(run);
+    }
+    f = last + 1;
+  }
+  out.flight_s = flight_frames * dt;
+  out.floating_s = floating_frames * dt;
+  out.flight_accel = flight_frames > 0 ? flight_weighted / flight_frames : 0.0;
+  if (out.flight_s >= kTimeScaleMinFlight && out.gravity > 0 && std::abs(out.flight_accel / out.gravity - 1) > kTimeScaleTolerance) {
+    out.time_scale = std::sqrt(out.flight_accel / out.gravity);
+  }
+  return out;
+}
+
+}  // namespace charsim::sim
