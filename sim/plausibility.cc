@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace charsim::sim {
 namespace {
@@ -43,28 +44,38 @@ ReferencePhysics AssessReference(const CompiledModel& c, const model::Motion& mo
   out.gravity = -m->opt.gravity[2];
   const int n = motion.num_frames();
   if (n == 0) return out;
-  MjDataPtr data(mj_makeData(m));
+  // The body's geoms get a margin of kProbeMargin in a copy of the model, so that MuJoCo's
+  // collision finds each within it of the floor, a support box or a handhold's slab, with the
+  // distance: the real shapes (a foot half on a box stands on it), not a height over a cell.
+  std::unique_ptr<mjModel, void (*)(mjModel*)> probe(mj_copyModel(nullptr, m), mj_deleteModel);
+  for (int g = 0; g < m->ngeom; ++g) {
+    if (IsBodyGeom(m, g)) probe->geom_margin[g] = kProbeMargin;
+  }
+  if (std::none_of(probe->geom_margin, probe->geom_margin + m->ngeom, [](mjtNum v) { return v == kProbeMargin; })) return out;  // no body geom
+  MjDataPtr data(mj_makeData(probe.get()));
   mjData* d = data.get();
   double body_mass = 0;
   for (int b = 0; b < m->nbody; ++b) {
     if (!IsWorldBody(m, b)) body_mass += m->body_mass[b];
   }
   std::vector<double> com_z(n, 0.0);
-  std::vector<double> lowest(n, 0.0);  // per frame: the lowest height of a body geom above its support
+  std::vector<double> lowest(n, 0.0);  // per frame: the body's least distance to what it could stand on
   std::vector<double> hint(m->nq, 0.0);
   for (int f = 0; f < n; ++f) {
     c.PostureToQpos(motion.frames[f], f > 0 ? hint.data() : nullptr, d->qpos);
     std::copy(d->qpos, d->qpos + m->nq, hint.begin());
     c.PlaceHandholds(d, f * motion.frame_time);
-    mj_kinematics(m, d);
+    mj_kinematics(probe.get(), d);
+    mj_collision(probe.get(), d);
     double z = 0;
     for (int b = 0; b < m->nbody; ++b) {
       if (!IsWorldBody(m, b)) z += m->body_mass[b] * d->xipos[3 * b + 2];
     }
     com_z[f] = body_mass > 0 ? z / body_mass : 0.0;
     double low = std::numeric_limits<double>::infinity();
-    for (int g = 0; g < m->ngeom; ++g) {
-      if (IsBodyGeom(m, g)) low = std::min(low, c.GeomHeightAboveSupport(d, g));
+    for (int i = 0; i < d->ncon; ++i) {
+      const mjContact& con = d->contact[i];
+      if (IsWorldBody(m, m->geom_bodyid[con.geom1]) != IsWorldBody(m, m->geom_bodyid[con.geom2])) low = std::min(low, con.dist);
     }
     lowest[f] = low;
   }
@@ -76,7 +87,7 @@ ReferencePhysics AssessReference(const CompiledModel& c, const model::Motion& mo
   std::nth_element(sorted.begin(), sorted.begin() + static_cast<long>(q), sorted.end());
   const double level = std::isfinite(sorted[q]) ? std::max(0.0, sorted[q]) : 0.0;
   std::vector<char> airborne(n, 0);
-  for (int f = 0; f < n; ++f) airborne[f] = std::isfinite(lowest[f]) && lowest[f] - level > kAirborneHeight;
+  for (int f = 0; f < n; ++f) airborne[f] = lowest[f] - level > kAirborneHeight;  // +infinity: nothing within kProbeMargin
   const double dt = motion.frame_time;
   double flight_weighted = 0;
   int flight_frames = 0, floating_frames = 0;

@@ -14,8 +14,9 @@
 namespace charsim::sim {
 
 // A frame is airborne when no colliding geom of the body is within kAirborneHeight (m) of what it
-// would stand on there (the floor, a support, a handhold that is there: GeomHeightAboveSupport).
-inline constexpr double kAirborneHeight = 0.03;
+// could stand on (the floor, a support box, the slab of a handhold that is there), as MuJoCo's
+// collision measures it with the body's geoms given a margin of kProbeMargin (m).
+inline constexpr double kAirborneHeight = 0.03, kProbeMargin = 0.1;
 // ... counted from the height the body's lowest geom is at or below in this fraction of the frames,
 // where that is above what it stands on (a floor put under the deepest dip of a mocap foot).
 inline constexpr double kStandingQuantile = 0.2;

@@ -1,7 +1,7 @@
 // How physically a reference moves (sim/plausibility.h): hops whose centre of mass falls at gravity
 // are flights at gravity; the same hops played faster fall faster, by the square of the speed-up,
 // which the assessment turns back into the frame time they would need; a body lifted off the floor
-// without falling floats. Then the train clips: their real jumps fall at gravity, mass_run's flights
+// without falling floats, one standing on a step (a support box) does not. Then the train clips: their real jumps fall at gravity, mass_run's flights
 // do not.
 #include <gtest/gtest.h>
 
@@ -99,6 +99,25 @@ TEST(Plausibility, ABodyLiftedOffTheFloorWithoutFallingFloats) {
   const CompiledModel lowest = Compile(stand.skeleton, stand.units, Character(), Physics("lowest"), &stand.motion);
   const ReferencePhysics l = AssessReference(lowest, testing::MovedStand(lowest, 3.0, lift).motion);
   EXPECT_NEAR(l.floating_s, r.floating_s, 1.0 / 60);
+}
+
+TEST(Plausibility, ABodyStandingOnAPlatformStandsOnItsSupport) {
+  // Standing 20 cm higher and 0.6 m further from 2.5 s (on a step): the step is a support box (sim.supports),
+  // which the feet stand on, so nothing floats; on a model without supports the same frames float.
+  const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
+  const CompiledModel base = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
+  const model::Clip up = testing::MovedStand(base, 4.0, [](double t) { return t < 2.5 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.6, 0, 0.2); });
+  const CompiledModel c = Compile(up.skeleton, up.units, Character(), Physics(), &up.motion);
+  ASSERT_GT(c.num_support_boxes(), 0);
+  const ReferencePhysics on = AssessReference(c, up.motion);
+  EXPECT_EQ(on.floating_s, 0.0);
+  EXPECT_TRUE(on.runs.empty());
+  YAML::Node sim = YAML::Clone(DefaultConfig()["sim"]);
+  sim["floor"] = "stance";
+  sim["supports"] = "off";
+  const CompiledModel bare = Compile(up.skeleton, up.units, Character(), ReadPhysicsOptions(sim), &up.motion);
+  ASSERT_EQ(bare.num_support_boxes(), 0);
+  EXPECT_NEAR(AssessReference(bare, up.motion).floating_s, 4.0 - 2.5, 0.1);
 }
 
 TEST(Plausibility, TrainJumpsFallAtGravityAndMassRunsFlightsFaster) {
