@@ -78,8 +78,9 @@ bool MeasureFrames(const CompiledModel& c, const model::Motion& motion, FrameHei
       const mjContact& con = d->contact[i];
       if (IsWorldBody(m, m->geom_bodyid[con.geom1]) != IsWorldBody(m, m->geom_bodyid[con.geom2])) low = std::min(low, con.dist);
     }
-    if (!std::isfinite(low)) {
-      // Nothing within the margin: the lowest geom's height over the floor or support under it.
+    if (!std::isfinite(low) || d->ncon >= probe->nconmax) {
+      // Nothing within the margin (or more contacts than MuJoCo keeps): the lowest geom's height
+      // over the floor or support under it.
       for (int g = 0; g < m->ngeom; ++g) {
         if (IsBodyGeom(m, g)) low = std::min(low, c.GeomHeightAboveSupport(d, g));
       }

@@ -36,7 +36,7 @@ struct AirborneRun {
   // coefficient of the least-squares parabola through its heights.
   double fall_accel = 0;
   double fit_rms = 0;  // m, the heights' RMS residual about that parabola
-  bool flight = false;  // fall_accel >= kFlightGravityFraction of gravity
+  bool flight = false;  // fall_accel >= kFlightGravityFraction of gravity, fit_rms <= kFlightFitRms
 };
 
 struct ReferencePhysics {
@@ -46,8 +46,8 @@ struct ReferencePhysics {
   double floating_s = 0;          // frames in the other runs times the frame time
   double gravity = 0;             // the model's (m/s², positive)
   // When the flights (at least kTimeScaleMinFlight s of them) fall more than kTimeScaleTolerance
-  // off gravity (the train clips' real jumps fall at 8.7-10.7 m/s²): the factor the frame time would need to be multiplied by for them to fall at it,
-  // sqrt(flight_accel / gravity); 1 otherwise.
+  // off gravity (the train clips' real jumps fall at 8.7-10.7 m/s²): the factor the frame time
+  // would need to be multiplied by for them to fall at it, sqrt(flight_accel / gravity); else 1.
   double time_scale = 1;
 };
 inline constexpr double kTimeScaleMinFlight = 0.1, kTimeScaleTolerance = 0.25;
