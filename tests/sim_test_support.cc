@@ -31,6 +31,14 @@ model::Clip MovedStand(double seconds, const std::function<Eigen::Vector3d(doubl
   return MovedStand(c, seconds, world_offset);
 }
 
+std::function<Eigen::Vector3d(double)> Hops(double g) {
+  return [=](double t) {
+    if (t < 1.0) return Eigen::Vector3d::Zero().eval();
+    const double u = std::fmod(t - 1.0, 0.5);
+    return Eigen::Vector3d(0, 0, u < 0.15 ? 0.0 : 0.5 * g * (u - 0.15) * (0.5 - u));
+  };
+}
+
 Eigen::Vector3d SpeedingBeltTravel(double t) {
   const double r = std::clamp(t - 2.0, 0.0, 1.5);
   return Eigen::Vector3d(-(1.2 * t + 0.8 / 1.5 * 0.5 * r * r + 0.8 * std::max(0.0, t - 3.5)), 0, 0);

@@ -19,6 +19,10 @@ model::Clip MovedStand(const sim::CompiledModel& c, double seconds, const std::f
 // The same through the standing posture's own model with the default character and sim.
 model::Clip MovedStand(double seconds, const std::function<Eigen::Vector3d(double)>& world_offset);
 
+// A world offset for MovedStand: standing for 1 s, then hopping every 0.5 s, 0.15 s stances and
+// 0.35 s flights on the parabola of gravity `g` (m/s²): 15 cm high at g = 9.81.
+std::function<Eigen::Vector3d(double)> Hops(double g);
+
 // A belt's travel (world m, along -x) at time t: 1.2 m/s for 2 s, speeding up steadily to
 // 2.0 m/s over 1.5 s (0.53 m/s²), then 2.0 m/s.
 Eigen::Vector3d SpeedingBeltTravel(double t);

@@ -348,15 +348,9 @@ TEST(Track, TheReportSaysHowPhysicallyTheReferenceMoves) {
   // sim/plausibility.h in the report: hops whose flights fall at 1.44 g (played 1.2 times faster
   // than they were made) are flagged with the frame time they would need; the same hops at
   // gravity are not. Over the whole clip, however little of it is simulated.
-  auto hops = [](double g) {
-    return [g](double t) {
-      const double u = std::fmod(t, 0.5);
-      return Eigen::Vector3d(0, 0, t < 1.0 || u < 0.15 ? 0.0 : 0.5 * g * (u - 0.15) * (0.5 - u));
-    };
-  };
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "output.end_time=0.1");
-  const nlohmann::ordered_json fast = Track(testing::MovedStand(3.0, hops(1.44 * 9.81)), config).report;
+  const nlohmann::ordered_json fast = Track(testing::MovedStand(3.0, testing::Hops(1.44 * 9.81)), config).report;
   EXPECT_NEAR(fast["reference_flight_s"].get<double>(), 4 * 20 / 60.0, 1e-9);  // four flights, 20 frames of each 3 cm up
   EXPECT_NEAR(fast["reference_flight_accel_m_s2"].get<double>(), 1.44 * 9.81, 1e-4);
   EXPECT_NEAR(fast["reference_time_scale"].get<double>(), 1.2, 1e-6);
@@ -366,7 +360,7 @@ TEST(Track, TheReportSaysHowPhysicallyTheReferenceMoves) {
   EXPECT_NE(warning.find("falls at 14.1 m/s²"), std::string::npos) << warning;
   EXPECT_NE(warning.find("plays faster"), std::string::npos) << warning;
   EXPECT_NE(warning.find("a frame time of 0.02 s, not 0.0166667"), std::string::npos) << warning;
-  const nlohmann::ordered_json real = Track(testing::MovedStand(3.0, hops(9.81)), config).report;
+  const nlohmann::ordered_json real = Track(testing::MovedStand(3.0, testing::Hops(9.81)), config).report;
   EXPECT_NEAR(real["reference_flight_accel_m_s2"].get<double>(), 9.81, 1e-4);
   EXPECT_EQ(real["reference_time_scale"].get<double>(), 1.0);
   EXPECT_TRUE(real["reference_warnings"].empty());

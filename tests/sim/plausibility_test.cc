@@ -1,8 +1,8 @@
 // How physically a reference moves (sim/plausibility.h): hops whose centre of mass falls at gravity
 // are flights at gravity; the same hops played faster fall faster, by the square of the speed-up,
 // which the assessment turns back into the frame time they would need; a body lifted off the floor
-// without falling floats, one standing on a step (a support box) does not. Then the train clips: their real jumps fall at gravity, mass_run's flights
-// do not.
+// without falling floats, one standing on a step (a support box) does not. Then the train clips:
+// their real jumps fall at gravity, mass_run's flights do not.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -27,15 +27,7 @@ PhysicsOptions Physics(const char* floor = "stance") {
   return ReadPhysicsOptions(sim);
 }
 
-// Standing for 1 s, then hopping every 0.5 s: 0.15 s stances and 0.35 s flights on the parabola
-// of gravity `g` (m/s²): 15 cm high at g = 9.81.
-std::function<Eigen::Vector3d(double)> Hops(double g) {
-  return [=](double t) {
-    if (t < 1.0) return Eigen::Vector3d::Zero().eval();
-    const double u = std::fmod(t - 1.0, 0.5);
-    return Eigen::Vector3d(0, 0, u < 0.15 ? 0.0 : 0.5 * g * (u - 0.15) * (0.5 - u));
-  };
-}
+using testing::Hops;
 
 TEST(Plausibility, HopsAtGravityAreFlightsAndPlayedFasterTheyFallFaster) {
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
@@ -102,8 +94,9 @@ TEST(Plausibility, ABodyLiftedOffTheFloorWithoutFallingFloats) {
 }
 
 TEST(Plausibility, ABodyStandingOnAPlatformStandsOnItsSupport) {
-  // Standing 20 cm higher and 0.6 m further from 2.5 s (on a step): the step is a support box (sim.supports),
-  // which the feet stand on, so nothing floats; on a model without supports the same frames float.
+  // Standing 20 cm higher and 0.6 m further from 2.5 s (on a step): the step is a support box
+  // (sim.supports), which the feet stand on, so nothing floats; on a model without supports the
+  // same frames float.
   const model::Clip stand = model::ReadMotionFile("configs/motions/stand.yaml");
   const CompiledModel base = Compile(stand.skeleton, stand.units, Character(), Physics(), &stand.motion);
   const model::Clip up = testing::MovedStand(base, 4.0, [](double t) { return t < 2.5 ? Eigen::Vector3d::Zero() : Eigen::Vector3d(0.6, 0, 0.2); });
