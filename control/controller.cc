@@ -586,29 +586,32 @@ void Controller::AddBalance(mjData* d, const RefStep& ref) {
 void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   const mjModel* m = m_;
   const SupportConfig& sc = config_.support;
-  // Support points: the mean contact position of each foot or toe body touching the ground.
-  support_bodies_.clear();
-  support_points_.clear();
+  // Supports: each foot or toe body touching the ground, at its contacts' mean position.
+  // (The shares keep their vectors' capacity from step to step.)
+  num_supports_ = 0;
   support_force_.setZero();
-  std::vector<int> counts;
   for (int c = 0; c < d->ncon; ++c) {
     const mjContact& con = d->contact[c];
     const int other = con.geom1 == ground_geom_ ? con.geom2 : con.geom2 == ground_geom_ ? con.geom1 : -1;
     if (other < 0) continue;
     const int b = m->geom_bodyid[other];
     if (!support_body_[b]) continue;
-    const auto it = std::find(support_bodies_.begin(), support_bodies_.end(), b);
-    if (it == support_bodies_.end()) {
-      support_bodies_.push_back(b);
-      support_points_.emplace_back(con.pos);
-      counts.push_back(1);
-    } else {
-      const size_t i = it - support_bodies_.begin();
-      support_points_[i] += Vector3d(con.pos);
-      ++counts[i];
+    size_t i = 0;
+    while (i < num_supports_ && supports_[i].body != b) ++i;
+    if (i == num_supports_) {
+      if (supports_.size() == num_supports_) supports_.emplace_back();
+      SupportShare& s = supports_[num_supports_++];
+      s.body = b;
+      s.contacts.clear();
+      // Across the sole: the first contact's box's y axis along the floor (zero for another shape).
+      s.across = m->geom_type[other] == mjGEOM_BOX ? Vector3d(d->geom_xmat[9 * other + 1], d->geom_xmat[9 * other + 4], 0) : Vector3d::Zero();
     }
+    supports_[i].contacts.emplace_back(con.pos);
   }
-  if (support_bodies_.empty() || m->jnt_type[0] != mjJNT_FREE) return;
+  if (num_supports_ == 0 || m->jnt_type[0] != mjJNT_FREE) {
+    num_supports_ = 0;
+    return;
+  }
   const double mass_scale = config_.character.mass / 70.0;
   const Vector3d p(d->qpos), v(d->qvel), p_ref(ref.q.data()), v_ref(ref.v.data());
   const Quaterniond q(d->qpos[3], d->qpos[4], d->qpos[5], d->qpos[6]), qr(ref.q[3], ref.q[4], ref.q[5], ref.q[6]);
@@ -640,13 +643,42 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
   torque = ClampNorm(torque, sc.max_torque);
   // Each support carries an equal share; the ground's wrench on it, moved to the root, is the
   // share of the virtual wrench: force f, torque t - (p_i - p_root) x f.
-  const double share = 1.0 / support_bodies_.size();
+  const double share = 1.0 / num_supports_;
   const Vector3d root_pos(d->xpos + 3 * m->jnt_bodyid[0]);
-  for (size_t i = 0; i < support_bodies_.size(); ++i) {
-    const int b = support_bodies_[i];
-    const Vector3d point = support_points_[i] / counts[i];
+  for (size_t i = 0; i < num_supports_; ++i) {
+    SupportShare& s = supports_[i];
+    const int b = s.body;
+    s.point.setZero();
+    for (const Vector3d& c : s.contacts) s.point += c;
+    s.point /= static_cast<double>(s.contacts.size());
+    const Vector3d& point = s.point;
     const Vector3d f = share * force;
-    const Vector3d t = share * torque - (point - root_pos).cross(f);
+    Vector3d t = share * torque - (point - root_pos).cross(f);
+    const double fz = std::max(0.0, f.z());
+    if (sc.cop == SupportConfig::Cop::kFull) {
+      // The ground's force through a centre of pressure r off the point has the moment r x f about
+      // it, (r_y f_z, -r_x f_z) across the floor: r within the contacts' extent bounds it.
+      Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Zero();
+      for (const Vector3d& c : s.contacts) {
+        lo = lo.cwiseMin((c - point).head<2>());
+        hi = hi.cwiseMax((c - point).head<2>());
+      }
+      t.x() = std::clamp(t.x(), fz * lo.y(), fz * hi.y());
+      t.y() = std::clamp(t.y(), -fz * hi.x(), -fz * lo.x());
+    } else if (sc.cop == SupportConfig::Cop::kRoll && s.across.norm() > 0.1) {
+      // Across the sole only: a shift r along the floor's unit l across it moves the moment about
+      // u = l x z (along the sole) by r f_z.
+      const Vector3d l = s.across.normalized(), u = l.cross(Vector3d::UnitZ());
+      double lo = 0, hi = 0;
+      for (const Vector3d& c : s.contacts) {
+        lo = std::min(lo, (c - point).dot(l));
+        hi = std::max(hi, (c - point).dot(l));
+      }
+      const double along = t.dot(u);
+      t += (std::clamp(along, fz * lo, fz * hi) - along) * u;
+    }
+    s.force = f;
+    s.moment = t;
     mj_jac(m, d, jacp_.data(), jacr_.data(), point.data(), b);
     // The generalized force of the wrench (f at the point, t) on one DoF: its column of J^T w.
     auto generalized = [&](int dof) {

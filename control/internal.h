@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "control/contact_id.h"
@@ -214,6 +215,16 @@ class Controller {
   // The stance support's virtual force of the last Apply (world, N: the capped weight and PD plus
   // the fed-forward mass x acceleration), zero with no foot down.
   const Eigen::Vector3d& support_force() const { return support_force_; }
+  // Each stance support's share of the last Apply's virtual wrench, as the ground's wrench on it.
+  struct SupportShare {
+    int body = -1;
+    Eigen::Vector3d point = Eigen::Vector3d::Zero();   // its contacts' mean position (world)
+    Eigen::Vector3d across = Eigen::Vector3d::Zero();  // along the floor across its sole (a box's y axis; zero otherwise)
+    std::vector<Eigen::Vector3d> contacts;             // its contacts' positions
+    Eigen::Vector3d force = Eigen::Vector3d::Zero();   // at the point
+    Eigen::Vector3d moment = Eigen::Vector3d::Zero();  // the free moment (control.support.cop bounds it)
+  };
+  std::span<const SupportShare> support_shares() const { return {supports_.data(), num_supports_}; }
   const Eigen::VectorXd& strength() const { return strength_; }
   const std::vector<int>& actuator_dof() const { return act_dof_; }
 
@@ -258,7 +269,6 @@ class Controller {
   // motion turns it about, in its body's frame (the support's torque there is projected on it); else zero.
   std::vector<Eigen::Vector3d> one_axis_;
   std::vector<mjtNum> jacp_, jacr_;
-  std::vector<int> support_bodies_;
   int trunk_body_ = -1;  // the body whose world orientation the support torque holds
   // Foot placement (see BalanceConfig).
   void AddBalance(mjData* d, const RefStep& ref);
@@ -276,7 +286,8 @@ class Controller {
   void ShiftFoot(mjData* d, const Leg& leg, const Eigen::Vector3d& shift);
   std::vector<Leg> legs_;
   std::vector<long> touchdown_;  // scratch: per leg, TouchdownIn
-  std::vector<Eigen::Vector3d> support_points_;
+  std::vector<SupportShare> supports_;  // the first num_supports_ are the last Apply's
+  size_t num_supports_ = 0;
  public:
   // DoFs whose targets a correction may move, in order (set by the sampling tracker).
   std::vector<int> corrected_dofs;

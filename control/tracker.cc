@@ -166,6 +166,20 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   }
   c.support.trunk = ReadBool(sp["trunk"], f, "control.support.trunk");
   c.support.knee_axis = ReadBool(sp["knee_axis"], f, "control.support.knee_axis");
+  {
+    const std::string cop = ReadString(sp["cop"], f, "control.support.cop");
+    if (cop == "off") {
+      c.support.cop = SupportConfig::Cop::kOff;
+    } else if (cop == "roll") {
+      c.support.cop = SupportConfig::Cop::kRoll;
+    } else if (cop == "full") {
+      c.support.cop = SupportConfig::Cop::kFull;
+    } else if (cop == "auto") {
+      c.support.cop = SupportConfig::Cop::kAuto;
+    } else {
+      throw InputError(f, LineOf(sp["cop"]), "expected control.support.cop auto, off, roll or full, got '" + cop + "'");
+    }
+  }
   const YAML::Node bn = ctl["balance"];
   auto_on = c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics;
   c.balance.enabled = read_auto(bn["enabled"], "control.balance.enabled");
@@ -343,6 +357,10 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   const sim::Belt& belt = prepared.belt;
   const model::Clip& clip = prepared.reference(input);
   const mjModel* m = compiled.model();
+  // How physically the reference itself moves (sim/plausibility.h): in the report, and where it
+  // flies the support's free moments stay welded (control.support.cop auto).
+  const sim::ReferencePhysics ref_physics = sim::AssessReference(compiled, clip.motion);
+  if (tc.support.cop == SupportConfig::Cop::kAuto) tc.support.cop = ref_physics.flight_s > 0 ? SupportConfig::Cop::kOff : SupportConfig::Cop::kFull;
   sim::MjDataPtr data(mj_makeData(m));
   // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.
   const auto loop_start = std::chrono::steady_clock::now();
@@ -619,8 +637,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["segment_errors_m"] = seg;
   }
   {
-    // How physically the reference itself moves (sim/plausibility.h), and what that says of it.
-    const sim::ReferencePhysics ref = sim::AssessReference(compiled, clip.motion);
+    // How physically the reference itself moves, and what that says of it.
+    const sim::ReferencePhysics& ref = ref_physics;
     r["reference_flight_s"] = ref.flight_s;
     r["reference_flight_accel_m_s2"] = ref.flight_s > 0 ? nlohmann::ordered_json(ref.flight_accel) : nlohmann::ordered_json(nullptr);
     r["reference_floating_s"] = ref.floating_s;
@@ -674,6 +692,10 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["treadmill_speed_m_s"] = belt.speed_m_s;
   r["treadmill_inertia_m_s2"] = frame_accel_max;
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
+  // The stance support's free moments (control.support.cop, auto resolved); null without the support.
+  const bool supported = tc.support.enabled && !internal::LawIsId(tc);
+  const SupportConfig::Cop cop = tc.support.cop;
+  r["support_cop"] = supported ? nlohmann::ordered_json(cop == SupportConfig::Cop::kOff ? "off" : cop == SupportConfig::Cop::kRoll ? "roll" : "full") : nlohmann::ordered_json(nullptr);
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
     r["survivors"] = tc.sampling.survivors;

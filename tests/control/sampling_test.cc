@@ -838,6 +838,23 @@ TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
   }
 }
 
+// Steps `d` (from the stream's first state) under `base` for `control_steps` control steps; at
+// each, `visit` sees the reference and the state base.Apply left (before mj_step2), for the
+// other controllers to be applied to copies of it.
+void StepUnder(const mjModel* m, mjData* d, internal::ReferenceStream& stream, internal::Controller& base, int every, long control_steps,
+               const std::function<void(const internal::RefStep&)>& visit) {
+  internal::InitialState(m, stream.Next(0), d);
+  for (long i = 0; i < control_steps * every; ++i) {
+    mj_step1(m, d);
+    if (i % every == 0) {
+      const internal::RefStep& ref = stream.Next(i / every);
+      base.Apply(d, ref, nullptr, nullptr);
+      visit(ref);
+    }
+    mj_step2(m, d);
+  }
+}
+
 TEST(Sampling, TheSupportFeedsForwardTheAccelerationBeyondItsDeadband) {
   // The standing posture accelerating at |a| = 1.70 m/s² (0.8 forward, 1.5 up), the body on its
   // feet: with control.support.com_accel 1 the support's force gains m (1 - min / |a|) a over the
@@ -865,25 +882,82 @@ TEST(Sampling, TheSupportFeedsForwardTheAccelerationBeyondItsDeadband) {
   for (const double min : mins) fed.push_back(std::make_unique<internal::Controller>(compiled, config({"control.support.com_accel=1", "control.support.com_accel_min=" + std::to_string(min)})));
   sim::MjDataPtr data(mj_makeData(m)), scratch(mj_makeData(m));
   mjData* d = data.get();
-  internal::InitialState(m, stream.Next(0), d);
   int compared = 0;
-  for (long i = 0; i < 200L * every; ++i) {
-    mj_step1(m, d);
-    if (i % every == 0) {
-      const internal::RefStep& ref = stream.Next(i / every);
-      base.Apply(d, ref, nullptr, nullptr);  // the step taken; the others on copies of its state
-      const bool foot_down = !base.support_force().isZero();
-      for (size_t k = 0; foot_down && k < mins.size(); ++k) {
-        mj_copyData(scratch.get(), m, d);
-        fed[k]->Apply(scratch.get(), ref, nullptr, nullptr);
-        const double gain = std::max(0.0, 1.0 - mins[k] / a.norm());
-        EXPECT_NEAR((fed[k]->support_force() - base.support_force() - mass * gain * a).norm(), 0.0, 1e-6 * mass) << i << " min " << mins[k];
-        ++compared;
-      }
+  StepUnder(m, d, stream, base, every, 200, [&](const internal::RefStep& ref) {
+    const bool foot_down = !base.support_force().isZero();
+    for (size_t k = 0; foot_down && k < mins.size(); ++k) {
+      mj_copyData(scratch.get(), m, d);
+      fed[k]->Apply(scratch.get(), ref, nullptr, nullptr);
+      const double gain = std::max(0.0, 1.0 - mins[k] / a.norm());
+      EXPECT_NEAR((fed[k]->support_force() - base.support_force() - mass * gain * a).norm(), 0.0, 1e-6 * mass) << ref.time << " min " << mins[k];
+      ++compared;
     }
-    mj_step2(m, d);
-  }
+  });
   EXPECT_GT(compared, 3 * 150);
+}
+
+TEST(Sampling, TheSupportAsksNoMoreOfAFootThanItsSoleStandsOn) {
+  // The standing posture's reference glides 15 cm sideways in 0.3 s: the support pulls the root
+  // after it, and, as if the feet were welded to the floor, asks each foot for a free moment that
+  // tips it onto its edge. With control.support.cop `full` the moment across the floor stays
+  // within what a centre of pressure inside the foot's contacts gives (r x f, r over their
+  // extent); with `roll` its part about the sole's long axis does. The contacts are read from the
+  // state itself; `off` passes the bounds by far.
+  const model::Clip clip = testing::MovedStand(0.8, [](double t) { return Eigen::Vector3d(0, 0.15 * std::min(1.0, t / 0.3), 0); });
+  auto config = [](const std::string& cop) {
+    YAML::Node c = DefaultConfig();
+    SetConfigValue(c, "control.support.enabled=true");
+    SetConfigValue(c, "control.support.cop=" + cop);
+    return ReadTrackConfig(c);
+  };
+  const TrackConfig off = config("off");
+  const sim::CompiledModel compiled = CompileForTrack(clip, off);
+  const mjModel* m = compiled.model();
+  const int every = internal::ControlEvery(m, off);
+  internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
+  internal::Controller base(compiled, off), full(compiled, config("full")), roll(compiled, config("roll"));
+  sim::MjDataPtr data(mj_makeData(m)), scratch(mj_makeData(m));
+  mjData* d = data.get();
+  // How far each share's moment passes its bound (N·m): across the floor (x, y) and about the
+  // sole's long axis.
+  auto excess = [&](const internal::Controller& c, const mjData* state) {
+    std::array<double, 2> worst = {0, 0};
+    for (const internal::Controller::SupportShare& s : c.support_shares()) {
+      std::vector<Eigen::Vector3d> pts;
+      for (int k = 0; k < state->ncon; ++k) {
+        const mjContact& con = state->contact[k];
+        if (m->geom_bodyid[con.geom1] == s.body || m->geom_bodyid[con.geom2] == s.body) pts.emplace_back(con.pos);
+      }
+      EXPECT_EQ(pts.size(), s.contacts.size());
+      const double fz = std::max(0.0, s.force.z());
+      const Eigen::Vector3d l = s.across.normalized(), u = l.cross(Eigen::Vector3d::UnitZ());
+      double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+      for (const Eigen::Vector3d& p : pts) {
+        const Eigen::Vector3d r = p - s.point;
+        const double a[3] = {r.x(), r.y(), r.dot(l)};
+        for (int i = 0; i < 3; ++i) lo[i] = std::min(lo[i], a[i]), hi[i] = std::max(hi[i], a[i]);
+      }
+      auto past = [](double v, double a, double b) { return std::max({0.0, a - v, v - b}); };
+      worst[0] = std::max({worst[0], past(s.moment.x(), fz * lo[1], fz * hi[1]), past(s.moment.y(), -fz * hi[0], -fz * lo[0])});
+      worst[1] = std::max(worst[1], past(s.moment.dot(u), fz * lo[2], fz * hi[2]));
+    }
+    return worst;
+  };
+  double off_worst = 0;
+  int shares = 0;
+  StepUnder(m, d, stream, base, every, 300, [&](const internal::RefStep& ref) {
+    off_worst = std::max(off_worst, excess(base, d)[0]);
+    mj_copyData(scratch.get(), m, d);
+    full.Apply(scratch.get(), ref, nullptr, nullptr);
+    EXPECT_LT(excess(full, scratch.get())[0], 1e-9) << ref.time;
+    mj_copyData(scratch.get(), m, d);
+    roll.Apply(scratch.get(), ref, nullptr, nullptr);
+    EXPECT_LT(excess(roll, scratch.get())[1], 1e-9) << ref.time;
+    shares += static_cast<int>(roll.support_shares().size());
+    for (const auto& s : roll.support_shares()) EXPECT_GT(s.across.norm(), 0.9);  // the feet are boxes, level
+  });
+  EXPECT_GT(shares, 500);  // both feet down throughout (600)
+  EXPECT_GT(off_worst, 200.0);  // measured: 770 N·m
 }
 
 TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
