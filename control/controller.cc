@@ -655,25 +655,27 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
     const Vector3d f = share * force;
     Vector3d t = share * torque - (point - root_pos).cross(f);
     const double fz = std::max(0.0, f.z());
+    // The contacts' extent along `dir` from the point: [lo, hi].
+    auto extent = [&](const Vector3d& dir) {
+      double lo = 0, hi = 0;
+      for (const Vector3d& c : s.contacts) {
+        lo = std::min(lo, (c - point).dot(dir));
+        hi = std::max(hi, (c - point).dot(dir));
+      }
+      return std::pair{lo, hi};
+    };
     if (sc.cop == SupportConfig::Cop::kFull) {
       // The ground's force through a centre of pressure r off the point has the moment r x f about
       // it, (r_y f_z, -r_x f_z) across the floor: r within the contacts' extent bounds it.
-      Eigen::Vector2d lo = Eigen::Vector2d::Zero(), hi = Eigen::Vector2d::Zero();
-      for (const Vector3d& c : s.contacts) {
-        lo = lo.cwiseMin((c - point).head<2>());
-        hi = hi.cwiseMax((c - point).head<2>());
-      }
-      t.x() = std::clamp(t.x(), fz * lo.y(), fz * hi.y());
-      t.y() = std::clamp(t.y(), -fz * hi.x(), -fz * lo.x());
+      const auto [x_lo, x_hi] = extent(Vector3d::UnitX());
+      const auto [y_lo, y_hi] = extent(Vector3d::UnitY());
+      t.x() = std::clamp(t.x(), fz * y_lo, fz * y_hi);
+      t.y() = std::clamp(t.y(), -fz * x_hi, -fz * x_lo);
     } else if (sc.cop == SupportConfig::Cop::kRoll && s.across.norm() > 0.1) {
       // Across the sole only: a shift r along the floor's unit l across it moves the moment about
       // u = l x z (along the sole) by r f_z.
       const Vector3d l = s.across.normalized(), u = l.cross(Vector3d::UnitZ());
-      double lo = 0, hi = 0;
-      for (const Vector3d& c : s.contacts) {
-        lo = std::min(lo, (c - point).dot(l));
-        hi = std::max(hi, (c - point).dot(l));
-      }
+      const auto [lo, hi] = extent(l);
       const double along = t.dot(u);
       t += (std::clamp(along, fz * lo, fz * hi) - along) * u;
     }
