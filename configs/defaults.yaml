@@ -94,14 +94,16 @@ control:
     knee_axis: true          # a knee made a ball joint (its motion nears gimbal lock) carries the torque
                              #   about the axis its motion turns it about only (a knee is a hinge); false:
                              #   all three components
-    cop: "off"               # the ground's free moment on each stance foot (its share of the wrench, moved to
-                             #   it) is bounded to what a centre of pressure within its contacts' extent gives
-                             #   (no more ankle torque than the sole stands on): roll: about the sole's long
-                             #   axis only | full: about both floor axes | auto: full where the reference never
-                             #   flies (reference_flight_s 0: a walk), off where it does | off: as if the foot
-                             #   were welded to the floor. full: the unseen SMPL-style and Bandai walks 0.052 ->
-                             #   0.043, 0.047 -> 0.037 m, SFU 0.034 -> 0.031, but mass_run 0.054 -> 0.085 and
-                             #   milad far slower: off by default (see the README)
+    cop: auto                # the ground's free moment on each stance foot (its share of the wrench, moved to
+                             #   it) is bounded to what a centre of pressure within the foot gives (no more
+                             #   ankle torque than the sole stands on): sole: within its box's footprint, about
+                             #   both floor axes | full: within its contacts' extent | roll: within their extent
+                             #   across the sole, about its long axis only | off: as if the foot were welded to
+                             #   the floor | auto: sole where the reference never flies (reference_flight_s 0:
+                             #   a walk), off where it does (a run's short stances on the forefoot lean on the
+                             #   welded moment: mass_run 0.054 -> 0.070 m with sole). sole: SFU 0.034 -> 0.029,
+                             #   CMU 12_01 0.033 -> 0.030, the unseen Bandai and kevinxie4c walks 0.047 ->
+                             #   0.039, 0.052 -> 0.040 m (see the README)
   balance:                   # foot placement: in single support the swing hip turns so that the swing
     enabled: auto            #   foot lands where the centre of mass needs it (SIMBICON-style feedback);
                              #   auto: on for the sampling tracker and id, off for pd and spd; the id

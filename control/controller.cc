@@ -605,6 +605,7 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
       s.contacts.clear();
       // Across the sole: the first contact's box's y axis along the floor (zero for another shape).
       s.across = m->geom_type[other] == mjGEOM_BOX ? Vector3d(d->geom_xmat[9 * other + 1], d->geom_xmat[9 * other + 4], 0) : Vector3d::Zero();
+      s.geom = m->geom_type[other] == mjGEOM_BOX ? other : -1;
     }
     supports_[i].contacts.emplace_back(con.pos);
   }
@@ -664,7 +665,26 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
       }
       return std::pair{lo, hi};
     };
-    if (sc.cop == SupportConfig::Cop::kFull) {
+    // The box's own footprint along `dir` from the point (its eight corners): where the sole could
+    // press if it lay flat, not only where it touches now.
+    auto footprint = [&](const Vector3d& dir) {
+      double lo = 0, hi = 0;
+      const int g = s.geom;
+      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
+      const Vector3d centre(d->geom_xpos + 3 * g), half(m->geom_size + 3 * g);
+      for (int k = 0; k < 8; ++k) {
+        const Vector3d corner = centre + R * Vector3d(k & 1 ? half.x() : -half.x(), k & 2 ? half.y() : -half.y(), k & 4 ? half.z() : -half.z());
+        lo = std::min(lo, (corner - point).dot(dir));
+        hi = std::max(hi, (corner - point).dot(dir));
+      }
+      return std::pair{lo, hi};
+    };
+    if (sc.cop == SupportConfig::Cop::kSole && s.geom >= 0) {
+      const auto [x_lo, x_hi] = footprint(Vector3d::UnitX());
+      const auto [y_lo, y_hi] = footprint(Vector3d::UnitY());
+      t.x() = std::clamp(t.x(), fz * y_lo, fz * y_hi);
+      t.y() = std::clamp(t.y(), -fz * x_hi, -fz * x_lo);
+    } else if (sc.cop == SupportConfig::Cop::kFull) {
       // The ground's force through a centre of pressure r off the point has the moment r x f about
       // it, (r_y f_z, -r_x f_z) across the floor: r within the contacts' extent bounds it.
       const auto [x_lo, x_hi] = extent(Vector3d::UnitX());

@@ -218,6 +218,7 @@ class Controller {
   // Each stance support's share of the last Apply's virtual wrench, as the ground's wrench on it.
   struct SupportShare {
     int body = -1;
+    int geom = -1;                                     // the first contact's box (-1: another shape)
     Eigen::Vector3d point = Eigen::Vector3d::Zero();   // its contacts' mean position (world)
     Eigen::Vector3d across = Eigen::Vector3d::Zero();  // along the floor across its sole (a box's y axis; zero otherwise)
     std::vector<Eigen::Vector3d> contacts;             // its contacts' positions

@@ -174,10 +174,12 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
       c.support.cop = SupportConfig::Cop::kRoll;
     } else if (cop == "full") {
       c.support.cop = SupportConfig::Cop::kFull;
+    } else if (cop == "sole") {
+      c.support.cop = SupportConfig::Cop::kSole;
     } else if (cop == "auto") {
       c.support.cop = SupportConfig::Cop::kAuto;
     } else {
-      throw InputError(f, LineOf(sp["cop"]), "expected control.support.cop auto, off, roll or full, got '" + cop + "'");
+      throw InputError(f, LineOf(sp["cop"]), "expected control.support.cop auto, off, roll, full or sole, got '" + cop + "'");
     }
   }
   const YAML::Node bn = ctl["balance"];
@@ -360,7 +362,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   // How physically the reference itself moves (sim/plausibility.h): in the report, and where it
   // flies the support's free moments stay welded (control.support.cop auto).
   const sim::ReferencePhysics ref_physics = sim::AssessReference(compiled, clip.motion);
-  if (tc.support.cop == SupportConfig::Cop::kAuto) tc.support.cop = ref_physics.flight_s > 0 ? SupportConfig::Cop::kOff : SupportConfig::Cop::kFull;
+  if (tc.support.cop == SupportConfig::Cop::kAuto) tc.support.cop = ref_physics.flight_s > 0 ? SupportConfig::Cop::kOff : SupportConfig::Cop::kSole;
   sim::MjDataPtr data(mj_makeData(m));
   // Set-up (compiling, allocating MuJoCo's data) ends here; the rest is the stepping loop.
   const auto loop_start = std::chrono::steady_clock::now();
@@ -695,7 +697,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   // The stance support's free moments (control.support.cop, auto resolved); null without the support.
   const bool supported = tc.support.enabled && !internal::LawIsId(tc);
   const SupportConfig::Cop cop = tc.support.cop;
-  r["support_cop"] = supported ? nlohmann::ordered_json(cop == SupportConfig::Cop::kOff ? "off" : cop == SupportConfig::Cop::kRoll ? "roll" : "full") : nlohmann::ordered_json(nullptr);
+  r["support_cop"] = supported ? nlohmann::ordered_json(cop == SupportConfig::Cop::kOff ? "off" : cop == SupportConfig::Cop::kRoll ? "roll" : cop == SupportConfig::Cop::kSole ? "sole" : "full") : nlohmann::ordered_json(nullptr);
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
     r["survivors"] = tc.sampling.survivors;

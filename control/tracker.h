@@ -71,13 +71,15 @@ struct SupportConfig {
   // motion turns it about (its rotation vectors' principal direction) only: a knee is a hinge.
   bool knee_axis = true;
   // The free moment each support's share needs from the ground stays within what a centre of
-  // pressure inside its contacts' extent gives (no more ankle torque than the sole can stand on):
-  // kRoll about the foot's long axis only (across the sole), kFull about both floor axes; kOff:
-  // as if the foot were welded to the ground. kAuto (resolved by Track): kFull where the reference
-  // never flies (sim::AssessReference: a walk), kOff where it does (a run's, a jump's short stances
-  // on the forefoot's edge lean on the welded moment).
-  enum class Cop { kOff, kRoll, kFull, kAuto };
-  Cop cop = Cop::kOff;
+  // pressure inside the foot gives (no more ankle torque than the sole can stand on): kFull about
+  // both floor axes within its contacts' extent, kRoll about the foot's long axis only (across the
+  // sole), kSole about both floor axes within its box's footprint (its eight corners along the
+  // floor: where it could press if it lay flat, which a foot rolled onto its edge needs to roll
+  // back); kOff: as if the foot were welded to the ground. kAuto (resolved by Track, the
+  // default): kSole where the reference never flies (sim::AssessReference: a walk), kOff where it
+  // does (a run's, a jump's short stances on the forefoot's edge lean on the welded moment).
+  enum class Cop { kOff, kRoll, kFull, kSole, kAuto };
+  Cop cop = Cop::kAuto;
 };
 
 // Foot placement (`control.balance`): in single support, the swing hip's target turns so that the

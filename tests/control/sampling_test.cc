@@ -123,9 +123,12 @@ TEST(Sampling, TheBodyWeightKeepsEveryBodyNearerTheReference) {
   // weights.body scores every body's world position against the reference's (the measure the
   // mpjpe averages, squared). Off, the search weighs joint angles, the root, the COM and the end
   // effectors only; on, the simulated bodies stay nearer the reference's.
+  // (With the welded support, cop off: with sole, the default for a walk, the short walk's bodies
+  // stay nearer without it too, 0.0563 -> 0.0526 m.)
   const model::Clip clip = ShortWalk(0.6);
   auto run = [&](const std::string& weight) {
     YAML::Node config = SmallSearch();
+    SetConfigValue(config, "control.support.cop=off");
     SetConfigValue(config, "control.sampling.weights.body=" + weight);
     const TrackResult r = Track(clip, config);
     EXPECT_TRUE(r.report["success"].get<bool>()) << weight;
@@ -441,13 +444,15 @@ TEST(Sampling, AnUnseenWalkDriftingOffIsBackedUpAtFiveCentimetres) {
   // The Mixamo walk (an edge file, never tuned on) with seed 1: its pose error stays just under
   // 7 cm while the body drifts away, so with lost_pose 0.07 (the default until the thirtieth
   // session) no window is backed up and the clip ends at 0.069 m; at 0.05 the drift is searched
-  // again (0.048 m in the thirtieth session).
+  // again (0.048 m in the thirtieth session). With the welded support (cop off): with sole, the
+  // default for a walk since the forty-sixth session, it does not drift so (0.038 m either way).
   CHARSIM_REQUIRE_SHARED();
   CHARSIM_SKIP_WHEN_SANITIZED();
   const model::Clip clip = model::ReadMotionFile(charsim::testing::SharedDir() + "/mocap/edge/bvhpython_freebvh_mixamo_colon_names.bvh");
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "seed=1");
+  SetConfigValue(config, "control.support.cop=off");
   YAML::Node before = YAML::Clone(config);
   SetConfigValue(before, "control.sampling.lost_pose=0.07");
   const TrackResult r = Track(clip, config, Threads(2));
@@ -467,8 +472,11 @@ struct BudgetRuns {
   double length = 0;  // s simulated
 };
 BudgetRuns SpendTheBudget(const std::string& trigger, const std::string& kind) {
+  // (The welded support, cop off: with two samples and no look-ahead the walk falls a few times
+  // with sole, and the lost poses' test wants none.)
   const model::Clip clip = ShortWalk(1.2);
   YAML::Node config = SmallSearch();
+  SetConfigValue(config, "control.support.cop=off");
   for (const std::string& s : {trigger, std::string("control.sampling.lookahead=0"), std::string("control.sampling.samples=2"),
                               std::string("control.sampling.elites=1"), "control.sampling.max_" + kind + "=2",
                               "control.sampling." + kind + "_per_second=0"}) {
@@ -901,8 +909,10 @@ TEST(Sampling, TheSupportAsksNoMoreOfAFootThanItsSoleStandsOn) {
   // after it, and, as if the feet were welded to the floor, asks each foot for a free moment that
   // tips it onto its edge. With control.support.cop `full` the moment across the floor stays
   // within what a centre of pressure inside the foot's contacts gives (r x f, r over their
-  // extent); with `roll` its part about the sole's long axis does. The contacts are read from the
-  // state itself; `off` passes the bounds by far.
+  // extent); with `roll` its part about the sole's long axis does; with `sole` the moment across
+  // the floor stays within the foot box's own footprint (where it could press if it lay flat),
+  // which allows more than its contacts do. The contacts and boxes are read from the state itself;
+  // `off` passes the bounds by far.
   const model::Clip clip = testing::MovedStand(0.8, [](double t) { return Eigen::Vector3d(0, 0.15 * std::min(1.0, t / 0.3), 0); });
   auto config = [](const std::string& cop) {
     YAML::Node c = DefaultConfig();
@@ -915,38 +925,60 @@ TEST(Sampling, TheSupportAsksNoMoreOfAFootThanItsSoleStandsOn) {
   const mjModel* m = compiled.model();
   const int every = internal::ControlEvery(m, off);
   internal::ReferenceStream stream(clip, compiled, 0.0, every * m->opt.timestep);
-  internal::Controller base(compiled, off), full(compiled, config("full")), roll(compiled, config("roll"));
+  internal::Controller base(compiled, off), full(compiled, config("full")), roll(compiled, config("roll")), sole(compiled, config("sole"));
   sim::MjDataPtr data(mj_makeData(m)), scratch(mj_makeData(m));
   mjData* d = data.get();
-  // How far each share's moment passes its bound (N·m): across the floor (x, y) and about the
-  // sole's long axis.
+  // How far each share's moment passes its bound (N·m): across the floor (x, y), about the
+  // sole's long axis, and across the floor by the box's footprint.
   auto excess = [&](const internal::Controller& c, const mjData* state) {
-    std::array<double, 2> worst = {0, 0};
+    std::array<double, 3> worst = {0, 0, 0};
     for (const internal::Controller::SupportShare& s : c.support_shares()) {
-      std::vector<Eigen::Vector3d> pts;
+      std::vector<Eigen::Vector3d> pts, corners;
       for (int k = 0; k < state->ncon; ++k) {
         const mjContact& con = state->contact[k];
-        if (m->geom_bodyid[con.geom1] == s.body || m->geom_bodyid[con.geom2] == s.body) pts.emplace_back(con.pos);
+        const int g = m->geom_bodyid[con.geom1] == s.body ? con.geom1 : m->geom_bodyid[con.geom2] == s.body ? con.geom2 : -1;
+        if (g < 0) continue;
+        pts.emplace_back(con.pos);
+        if (!corners.empty()) continue;
+        EXPECT_EQ(m->geom_type[g], mjGEOM_BOX);
+        for (int i = 0; i < 8; ++i) {
+          Eigen::Vector3d corner(state->geom_xpos + 3 * g);
+          for (int a = 0; a < 3; ++a) {
+            const double h = (i >> a & 1 ? 1 : -1) * m->geom_size[3 * g + a];
+            for (int r = 0; r < 3; ++r) corner[r] += state->geom_xmat[9 * g + 3 * r + a] * h;
+          }
+          corners.push_back(corner);
+        }
       }
       EXPECT_EQ(pts.size(), s.contacts.size());
       const double fz = std::max(0.0, s.force.z());
       const Eigen::Vector3d l = s.across.normalized(), u = l.cross(Eigen::Vector3d::UnitZ());
-      double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+      double lo[5] = {0, 0, 0, 0, 0}, hi[5] = {0, 0, 0, 0, 0};
       for (const Eigen::Vector3d& p : pts) {
         const Eigen::Vector3d r = p - s.point;
         const double a[3] = {r.x(), r.y(), r.dot(l)};
         for (int i = 0; i < 3; ++i) lo[i] = std::min(lo[i], a[i]), hi[i] = std::max(hi[i], a[i]);
       }
+      for (const Eigen::Vector3d& p : corners) {
+        const Eigen::Vector3d r = p - s.point;
+        for (int i = 0; i < 2; ++i) lo[3 + i] = std::min(lo[3 + i], r[i]), hi[3 + i] = std::max(hi[3 + i], r[i]);
+      }
       auto past = [](double v, double a, double b) { return std::max({0.0, a - v, v - b}); };
       worst[0] = std::max({worst[0], past(s.moment.x(), fz * lo[1], fz * hi[1]), past(s.moment.y(), -fz * hi[0], -fz * lo[0])});
       worst[1] = std::max(worst[1], past(s.moment.dot(u), fz * lo[2], fz * hi[2]));
+      worst[2] = std::max({worst[2], past(s.moment.x(), fz * lo[4], fz * hi[4]), past(s.moment.y(), -fz * hi[3], -fz * lo[3])});
     }
     return worst;
   };
-  double off_worst = 0;
+  double off_worst = 0, off_sole_worst = 0, sole_past_contacts = 0;
   int shares = 0;
   StepUnder(m, d, stream, base, every, 300, [&](const internal::RefStep& ref) {
     off_worst = std::max(off_worst, excess(base, d)[0]);
+    off_sole_worst = std::max(off_sole_worst, excess(base, d)[2]);
+    mj_copyData(scratch.get(), m, d);
+    sole.Apply(scratch.get(), ref, nullptr, nullptr);
+    EXPECT_LT(excess(sole, scratch.get())[2], 1e-9) << ref.time;
+    sole_past_contacts = std::max(sole_past_contacts, excess(sole, scratch.get())[0]);
     mj_copyData(scratch.get(), m, d);
     full.Apply(scratch.get(), ref, nullptr, nullptr);
     EXPECT_LT(excess(full, scratch.get())[0], 1e-9) << ref.time;
@@ -958,6 +990,8 @@ TEST(Sampling, TheSupportAsksNoMoreOfAFootThanItsSoleStandsOn) {
   });
   EXPECT_GT(shares, 500);  // both feet down throughout (600)
   EXPECT_GT(off_worst, 200.0);  // measured: 770 N·m
+  EXPECT_GT(off_sole_worst, 200.0);  // measured: 765 N·m
+  EXPECT_GT(sole_past_contacts, 5.0);  // more than the contacts allow (measured: 18 N·m)
 }
 
 TEST(Sampling, TheReferenceStreamMeasuresHowFastEachGeomMoves) {
@@ -1129,8 +1163,10 @@ TEST(Sampling, RestartsCanBePickedByTheirWorldError) {
   // its cost; cost keeps the lowest cost_final. Each
   // search's error is that of its own committed motion: the kept one's is near the report's mpjpe.
   const model::Clip walk = ShortWalk(0.6);
-  // Seed 1: the lowest cost is the fourth search, the lowest error the second.
+  // Seed 1, the welded support (cop off): the lowest cost is the fourth search, the lowest error
+  // the second.
   YAML::Node by_error = SmallSearch(1);
+  SetConfigValue(by_error, "control.support.cop=off");
   SetConfigValue(by_error, "control.sampling.restarts=4");
   YAML::Node by_cost = YAML::Clone(by_error);
   SetConfigValue(by_cost, "control.sampling.restart_pick=cost");

@@ -372,12 +372,12 @@ TEST(Track, TheReportSaysHowPhysicallyTheReferenceMoves) {
 }
 
 TEST(Track, TheSupportsFreeMomentsAreBoundedWhereTheReferenceNeverFlies) {
-  // control.support.cop auto (off by default): a reference that never flies (standing) bounds each stance foot's
-  // free moment to its sole (full); the same stand hopping (flights at gravity) keeps the welded
-  // moment (off). An explicit mode stays; without the support (plain stable PD) the key is null.
+  // control.support.cop auto (the default): a reference that never flies (standing) bounds each
+  // stance foot's free moment to its box's footprint (sole); the same stand hopping (flights at
+  // gravity) keeps the welded moment (off). An explicit mode stays; without the support (plain
+  // stable PD) the key is null.
   YAML::Node config = DefaultConfig();
   SetConfigValue(config, "control.support.enabled=true");
-  SetConfigValue(config, "control.support.cop=auto");
   SetConfigValue(config, "output.end_time=0.1");
   auto cop = [&](const model::Clip& clip, const std::string& set) {
     YAML::Node c = YAML::Clone(config);
@@ -386,9 +386,11 @@ TEST(Track, TheSupportsFreeMomentsAreBoundedWhereTheReferenceNeverFlies) {
   };
   const model::Clip still = testing::MovedStand(3.0, [](double) { return Eigen::Vector3d::Zero(); });
   const model::Clip hops = testing::MovedStand(3.0, testing::Hops(9.81));
-  EXPECT_EQ(cop(still, ""), "full");
+  EXPECT_EQ(cop(still, ""), "sole");
   EXPECT_EQ(cop(hops, ""), "off");
   EXPECT_EQ(cop(hops, "control.support.cop=roll"), "roll");
+  EXPECT_EQ(cop(hops, "control.support.cop=full"), "full");
+  EXPECT_EQ(cop(still, "control.support.cop=sole"), "sole");
   EXPECT_EQ(cop(still, "control.support.cop=off"), "off");
   EXPECT_TRUE(cop(still, "control.support.enabled=false").is_null());
   EXPECT_THROW(cop(still, "control.support.cop=welded"), InputError);
