@@ -75,7 +75,8 @@ struct SupportConfig {
   // both floor axes within its contacts' extent, kRoll about the foot's long axis only (across the
   // sole), kSole about both floor axes within its box's footprint (its eight corners along the
   // floor: where it could press if it lay flat, which a foot rolled onto its edge needs to roll
-  // back); kOff: as if the foot were welded to the ground. kAuto (resolved by Track, the
+  // back; a support that is not a box keeps the welded moment, as under kRoll); kOff: as if the
+  // foot were welded to the ground. kAuto (resolved by Track, the
   // default): kSole where the reference never flies (sim::AssessReference: a walk), kOff where it
   // does (a run's, a jump's short stances on the forefoot's edge lean on the welded moment).
   enum class Cop { kOff, kRoll, kFull, kSole, kAuto };
