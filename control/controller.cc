@@ -603,9 +603,9 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
       SupportShare& s = supports_[num_supports_++];
       s.body = b;
       s.contacts.clear();
-      // Across the sole: the first contact's box's y axis along the floor (zero for another shape).
-      s.across = m->geom_type[other] == mjGEOM_BOX ? Vector3d(d->geom_xmat[9 * other + 1], d->geom_xmat[9 * other + 4], 0) : Vector3d::Zero();
+      // The first contact's box, and across its sole: its y axis along the floor (zero for another shape).
       s.geom = m->geom_type[other] == mjGEOM_BOX ? other : -1;
+      s.across = s.geom >= 0 ? Vector3d(d->geom_xmat[9 * other + 1], d->geom_xmat[9 * other + 4], 0) : Vector3d::Zero();
     }
     supports_[i].contacts.emplace_back(con.pos);
   }
@@ -656,46 +656,38 @@ void Controller::AddSupport(const mjData* d, const RefStep& ref) {
     const Vector3d f = share * force;
     Vector3d t = share * torque - (point - root_pos).cross(f);
     const double fz = std::max(0.0, f.z());
-    // The contacts' extent along `dir` from the point: [lo, hi].
-    auto extent = [&](const Vector3d& dir) {
+    // The extent of `pts` along `dir` from the point: [lo, hi].
+    auto extent = [&](std::span<const Vector3d> pts, const Vector3d& dir) {
       double lo = 0, hi = 0;
-      for (const Vector3d& c : s.contacts) {
+      for (const Vector3d& c : pts) {
         lo = std::min(lo, (c - point).dot(dir));
         hi = std::max(hi, (c - point).dot(dir));
       }
       return std::pair{lo, hi};
     };
-    // The box's own footprint along `dir` from the point (its eight corners): where the sole could
-    // press if it lay flat, not only where it touches now.
-    auto footprint = [&](const Vector3d& dir) {
-      double lo = 0, hi = 0;
-      const int g = s.geom;
-      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
-      const Vector3d centre(d->geom_xpos + 3 * g), half(m->geom_size + 3 * g);
-      for (int k = 0; k < 8; ++k) {
-        const Vector3d corner = centre + R * Vector3d(k & 1 ? half.x() : -half.x(), k & 2 ? half.y() : -half.y(), k & 4 ? half.z() : -half.z());
-        lo = std::min(lo, (corner - point).dot(dir));
-        hi = std::max(hi, (corner - point).dot(dir));
-      }
-      return std::pair{lo, hi};
-    };
-    if (sc.cop == SupportConfig::Cop::kSole && s.geom >= 0) {
-      const auto [x_lo, x_hi] = footprint(Vector3d::UnitX());
-      const auto [y_lo, y_hi] = footprint(Vector3d::UnitY());
-      t.x() = std::clamp(t.x(), fz * y_lo, fz * y_hi);
-      t.y() = std::clamp(t.y(), -fz * x_hi, -fz * x_lo);
-    } else if (sc.cop == SupportConfig::Cop::kFull) {
+    const bool sole = sc.cop == SupportConfig::Cop::kSole && s.geom >= 0;
+    if (sole || sc.cop == SupportConfig::Cop::kFull) {
       // The ground's force through a centre of pressure r off the point has the moment r x f about
-      // it, (r_y f_z, -r_x f_z) across the floor: r within the contacts' extent bounds it.
-      const auto [x_lo, x_hi] = extent(Vector3d::UnitX());
-      const auto [y_lo, y_hi] = extent(Vector3d::UnitY());
+      // it, (r_y f_z, -r_x f_z) across the floor: r within the contacts' extent (full) or the box's
+      // footprint, its eight corners (sole: where it could press if it lay flat) bounds it.
+      std::array<Vector3d, 8> corners;
+      std::span<const Vector3d> pts = s.contacts;
+      if (sole) {
+        const int g = s.geom;
+        const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
+        const Vector3d centre(d->geom_xpos + 3 * g), half(m->geom_size + 3 * g);
+        for (int k = 0; k < 8; ++k) corners[k] = centre + R * Vector3d(k & 1 ? half.x() : -half.x(), k & 2 ? half.y() : -half.y(), k & 4 ? half.z() : -half.z());
+        pts = corners;
+      }
+      const auto [x_lo, x_hi] = extent(pts, Vector3d::UnitX());
+      const auto [y_lo, y_hi] = extent(pts, Vector3d::UnitY());
       t.x() = std::clamp(t.x(), fz * y_lo, fz * y_hi);
       t.y() = std::clamp(t.y(), -fz * x_hi, -fz * x_lo);
     } else if (sc.cop == SupportConfig::Cop::kRoll && s.across.norm() > 0.1) {
       // Across the sole only: a shift r along the floor's unit l across it moves the moment about
       // u = l x z (along the sole) by r f_z.
       const Vector3d l = s.across.normalized(), u = l.cross(Vector3d::UnitZ());
-      const auto [lo, hi] = extent(l);
+      const auto [lo, hi] = extent(s.contacts, l);
       const double along = t.dot(u);
       t += (std::clamp(along, fz * lo, fz * hi) - along) * u;
     }

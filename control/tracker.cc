@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <optional>
@@ -24,6 +25,10 @@ using Eigen::Vector3d;
 
 // The report warns of a reference that floats (sim::ReferencePhysics::floating_s) this long (s).
 constexpr double kFloatingWarnSeconds = 0.2;
+// control.support.cop's modes by name: read from the config, written to the report.
+constexpr std::pair<const char*, SupportConfig::Cop> kCopNames[] = {{"auto", SupportConfig::Cop::kAuto}, {"off", SupportConfig::Cop::kOff},
+                                                                   {"roll", SupportConfig::Cop::kRoll}, {"full", SupportConfig::Cop::kFull},
+                                                                   {"sole", SupportConfig::Cop::kSole}};
 
 }  // namespace
 
@@ -168,19 +173,9 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.support.knee_axis = ReadBool(sp["knee_axis"], f, "control.support.knee_axis");
   {
     const std::string cop = ReadString(sp["cop"], f, "control.support.cop");
-    if (cop == "off") {
-      c.support.cop = SupportConfig::Cop::kOff;
-    } else if (cop == "roll") {
-      c.support.cop = SupportConfig::Cop::kRoll;
-    } else if (cop == "full") {
-      c.support.cop = SupportConfig::Cop::kFull;
-    } else if (cop == "sole") {
-      c.support.cop = SupportConfig::Cop::kSole;
-    } else if (cop == "auto") {
-      c.support.cop = SupportConfig::Cop::kAuto;
-    } else {
-      throw InputError(f, LineOf(sp["cop"]), "expected control.support.cop auto, off, roll, full or sole, got '" + cop + "'");
-    }
+    const auto* it = std::find_if(std::begin(kCopNames), std::end(kCopNames), [&](const auto& e) { return cop == e.first; });
+    if (it == std::end(kCopNames)) throw InputError(f, LineOf(sp["cop"]), "expected control.support.cop auto, off, roll, full or sole, got '" + cop + "'");
+    c.support.cop = it->second;
   }
   const YAML::Node bn = ctl["balance"];
   auto_on = c.tracker == TrackerKind::kSampling || c.tracker == TrackerKind::kInverseDynamics;
@@ -696,8 +691,8 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
   r["tracker"] = tc.tracker == TrackerKind::kPd ? "pd" : tc.tracker == TrackerKind::kStablePd ? "spd" : tc.tracker == TrackerKind::kInverseDynamics ? "id" : "sampling";
   // The stance support's free moments (control.support.cop, auto resolved); null without the support.
   const bool supported = tc.support.enabled && !internal::LawIsId(tc);
-  const SupportConfig::Cop cop = tc.support.cop;
-  r["support_cop"] = supported ? nlohmann::ordered_json(cop == SupportConfig::Cop::kOff ? "off" : cop == SupportConfig::Cop::kRoll ? "roll" : cop == SupportConfig::Cop::kSole ? "sole" : "full") : nlohmann::ordered_json(nullptr);
+  const auto* cop = std::find_if(std::begin(kCopNames), std::end(kCopNames), [&](const auto& e) { return tc.support.cop == e.second; });
+  r["support_cop"] = supported ? nlohmann::ordered_json(cop->first) : nlohmann::ordered_json(nullptr);
   if (sampling) {
     r["samples_per_window"] = sampling->samples_per_window;
     r["survivors"] = tc.sampling.survivors;
