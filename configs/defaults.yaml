@@ -206,6 +206,18 @@ control:
                              #   0.15 puts mass_run's seeds 0-4 at 0.0469 / 0.0546 / 0.0516 / 0.0502 / 0.0516 m
                              #   (0.0545 / 0.0538 / 0.0566 / 0.0607 / 0.0559 with 0), but two unseen clips
                              #   it applies to lose 3-7 mm (see the README); 0: none
+    polish_passes: 0         # the kept search's plan polished window by window against the rest of the clip:
+                             #   each window's knot drawn again polish_samples times (the first: the knot as it
+                             #   is) at polish_spread x sigma, rolled over the window and on with the plan's
+                             #   later knots, and the one whose world error (the mpjpe's measure) to the clip's
+                             #   end is lowest kept; it never grows (see the README); 0: none
+    flight_polish_passes: 30 # where the reference is in flight somewhere, this many instead, where more
+    polish_samples: 48       # per window and pass (whole)
+    polish_spread: 0.15      # fraction of sigma
+    polish_horizon: 1        # s: samples compared over their window and this long after it (the best one then
+                             #   to the clip's end); 0: every sample to the clip's end
+    polish_budget: 0.5       # the polish's rollout steps at most this fraction of the search's (0: no limit)
+    polish_extend: true      # a kept move is tried again 2, 3, 4 times as far along its line, while that helps
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected
       {pelvis: 0.1, spine: 0.1, chest: 0.1, neck: 0, head: 0, clavicle: 0, upper_arm: 0, forearm: 0, hand: 0,

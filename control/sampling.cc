@@ -675,6 +675,195 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
   return out;
 }
 
+
+// control.sampling.polish_passes: the kept search's plan improved window by window against the
+// whole rest of the clip. The windowed search scores each window over a short look-ahead with the
+// corrections held after it, so a window's choice can suit the next 0.3 s and cost the clip's
+// end. Here each window's knot is drawn again around itself (the first sample is the knot as it
+// is), every sample rolled out over its window and then on with the plan's later knots, and the
+// one whose committed motion's world error (the mpjpe's measure, world_error) over the rest of the
+// clip is lowest is kept: a coordinate descent whose error never grows, since the plan as it is
+// competes in every draw. A sample that falls is never kept. With a horizon, the samples are
+// compared over the window and that horizon, and the best is kept only if its error to the
+// clip's end is lower than the plan's.
+void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& workers, const SearchHooks& hooks, uint64_t seed, int passes,
+            SamplingOutcome& out) {
+  const mjModel* m = s.m;
+  const SamplingConfig& sc = s.sc;
+  const int dims = static_cast<int>(s.dofs.size());
+  const int threads = static_cast<int>(workers.size());
+  std::vector<std::vector<double>>& knots = out.plan.knots;
+  const long n_windows = static_cast<long>(knots.size());
+  if (n_windows == 0 || dims == 0 || passes <= 0) return;
+  const std::vector<double> zeros(dims, 0.0);
+  const long horizon_windows = sc.polish_horizon > 0 ? std::max(1L, static_cast<long>(std::ceil(sc.polish_horizon / (s.window_steps * s.control_every * m->opt.timestep)))) : n_windows;
+  auto law = [&](long v) { return !out.plan.id.empty() && out.plan.id[v] != 0; };
+  auto prev_of = [&](long v) -> const std::vector<double>& { return v > 0 ? knots[v - 1] : zeros; };
+  // Rolls windows [w, end) from the state in wk.data, window w ramping to `first` (the rest to the
+  // plan's knots), adding the world error to *sum / *count; stops at a fall (returns true) or once
+  // *sum passes `above`.
+  auto roll = [&](Worker& wk, long w, long end, const std::vector<double>& first, double above, double* sum, long* count, long* steps) {
+    wk.have_prev = false;
+    for (long v = w; v < end; ++v) {
+      RolloutScoring scoring;
+      scoring.id_law = law(v);
+      scoring.world_error = sum;
+      scoring.world_count = count;
+      bool fell = false;
+      const long k0 = v * s.window_steps;
+      s.Rollout(wk, k0, k0, std::min(k0 + s.window_steps, s.n_control), s.n_steps, v == w ? prev_of(v) : (v == w + 1 ? first : knots[v - 1]),
+                v == w ? first : knots[v], true, &fell, steps, scoring);
+      if (fell) return true;
+      if (*sum > above) return false;
+    }
+    return false;
+  };
+  auto parallel = [&](const std::function<void(int)>& f) {
+    if (threads == 1) {
+      f(0);
+    } else {
+      std::vector<std::thread> pool;
+      for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
+      for (auto& th : pool) th.join();
+    }
+  };
+  SimState start;  // the first frame's state, with the kept search's move of its velocity
+  {
+    sim::MjDataPtr d0(mj_makeData(m));
+    InitialState(m, initial, d0.get());
+    OffsetStartVelocity(m, out.start_velocity_offset.data(), d0.get());
+    start.Save(m, d0.get());
+  }
+  const long search_steps = out.rollout_steps;
+  // The plan's error over the whole clip (its sum and count at the scored steps).
+  double total = 0;
+  long total_count = 0;
+  {
+    start.Load(m, workers[0].data.get());
+    long steps = 0;
+    roll(workers[0], 0, n_windows, knots[0], std::numeric_limits<double>::infinity(), &total, &total_count, &steps);
+    out.rollout_steps += steps;
+  }
+  out.polish_error_before = total_count > 0 ? total / total_count : 0.0;
+  const int samples = std::max(1, sc.polish_samples);
+  struct Sample {
+    std::vector<double> c;
+    double sum = 0;
+    long count = 0;
+    bool fell = false;
+  };
+  std::vector<Sample> cand(samples);
+  // polish_budget: the polish's rollout steps at most this fraction of the search's (checked at
+  // each window: a step count, so where it stops does not depend on the threads).
+  const double budget = sc.polish_budget > 0 ? sc.polish_budget * static_cast<double>(search_steps) : std::numeric_limits<double>::infinity();
+  bool spent = false;
+  auto over_budget = [&] { return static_cast<double>(out.rollout_steps - search_steps) > budget; };
+  for (int pass = 0; pass < passes && !(spent = over_budget()); ++pass) {
+    SimState state = start;   // the plan's state at window w's start
+    double sum0 = 0;          // and its error before it
+    long count0 = 0;
+    int changed = 0;
+    for (long w = 0; w < n_windows; ++w) {
+      if ((spent = over_budget())) break;
+      const long end = std::min(n_windows, w + horizon_windows);
+      const bool whole = end == n_windows;
+      for (int j = 0; j < samples; ++j) {
+        Normal normal(StreamSeed(Mix(seed ^ 0x706f6c697368ULL), w, pass, 0, j));
+        cand[j].c = knots[w];
+        if (j == 0) continue;
+        for (int q = 0; q < dims; ++q) {
+          const double limit = 3 * s.sigma[q];
+          cand[j].c[q] = std::clamp(knots[w][q] + sc.polish_spread * s.sigma[q] * normal(), -limit, limit);
+        }
+      }
+      std::vector<long> steps(threads, 0);
+      std::atomic<size_t> next{0};
+      // Over the whole rest, a sample is stopped once its error passes the plan's (whose own is
+      // known: the plan is sample 0); over a horizon every sample runs to it.
+      const double above = whole ? total : std::numeric_limits<double>::infinity();
+      parallel([&](int t) {
+        for (size_t j = next++; j < cand.size(); j = next++) {
+          Worker& wk = workers[t];
+          state.Load(m, wk.data.get());
+          cand[j].sum = sum0;
+          cand[j].count = count0;
+          cand[j].fell = roll(wk, w, end, cand[j].c, j == 0 ? std::numeric_limits<double>::infinity() : above, &cand[j].sum, &cand[j].count, &steps[t]);
+        }
+      });
+      for (long n : steps) out.rollout_steps += n;
+      // The best sample that did not fall (ties: the lower index, so the plan stays on a tie).
+      int best = 0;
+      for (int j = 1; j < samples; ++j) {
+        if (!cand[j].fell && (cand[best].fell || cand[j].sum < cand[best].sum)) best = j;
+      }
+      if (best != 0 && !whole) {
+        // Compared over the horizon only: kept if its error to the clip's end is the lower.
+        Worker& wk = workers[0];
+        state.Load(m, wk.data.get());
+        double sum = sum0;
+        long count = count0, st = 0;
+        const bool fell = roll(wk, w, n_windows, cand[best].c, total, &sum, &count, &st);
+        out.rollout_steps += st;
+        if (fell || sum >= total) best = 0;
+        else total = sum, total_count = count;
+      } else if (best != 0) {
+        total = cand[best].sum;
+        total_count = cand[best].count;
+      }
+      // A kept move goes on along its line while that helps (twice, three times, four times as far
+      // from the knot): each try one rollout to the clip's end.
+      for (int e = 2; best != 0 && sc.polish_extend && e <= 4; ++e) {
+        std::vector<double> trial = cand[0].c;
+        for (int q = 0; q < dims; ++q) trial[q] = std::clamp(cand[0].c[q] + e * (cand[best].c[q] - cand[0].c[q]) / (e - 1), -3 * s.sigma[q], 3 * s.sigma[q]);
+        Worker& wk = workers[0];
+        state.Load(m, wk.data.get());
+        double sum = sum0;
+        long count = count0, st = 0;
+        const bool fell = roll(wk, w, n_windows, trial, total, &sum, &count, &st);
+        out.rollout_steps += st;
+        if (fell || sum >= total) break;
+        cand[best].c = std::move(trial);
+        total = sum;
+        total_count = count;
+        ++out.polish_extensions;
+      }
+      if (best != 0) {
+        knots[w] = cand[best].c;
+        ++changed;
+      }
+      // On to the next window: the kept knot's window committed from `state`.
+      Worker& wk = workers[0];
+      state.Load(m, wk.data.get());
+      long st = 0;
+      roll(wk, w, w + 1, knots[w], std::numeric_limits<double>::infinity(), &sum0, &count0, &st);
+      out.rollout_steps += st;
+      state.Save(m, wk.data.get());
+      if (hooks.status) {
+        hooks.status(fmt::format("sampling: polish {}/{}  window {}/{}  error {:.4f} m (from {:.4f})  windows changed {}", pass + 1, passes, w + 1, n_windows,
+                                 total_count > 0 ? total / total_count : 0.0, out.polish_error_before, changed));
+      }
+    }
+    out.polish_changes += changed;
+    ++out.polish_passes;  // (a pass the budget cut short counts)
+    out.polish_errors.push_back(total_count > 0 ? total / total_count : 0.0);
+  }
+  out.polish_budget_spent = spent;
+  // The polished plan once more from the start: its end state is what the replay must reach, and
+  // its error is the one the windows were compared by.
+  Worker& wk = workers[0];
+  start.Load(m, wk.data.get());
+  double sum = 0;
+  long count = 0, st = 0;
+  roll(wk, 0, n_windows, knots[0], std::numeric_limits<double>::infinity(), &sum, &count, &st);
+  out.rollout_steps += st;
+  SimState end;
+  end.Save(m, wk.data.get());
+  out.qpos_end.assign(end.v.begin(), end.v.begin() + m->nq);
+  out.qvel_end.assign(end.v.begin() + m->nq, end.v.begin() + m->nq + m->nv);
+  out.world_error = count > 0 ? sum / count : 0.0;
+  out.polish_steps = out.rollout_steps - search_steps;
+}
+
 }  // namespace
 
 SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledModel& compiled, const TrackConfig& tc, double t0,
@@ -780,6 +969,9 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   best.restart_errors = std::move(errors);
   best.restart_chosen = chosen;
   best.start_velocity_sigma = s.start_sigma;
+  // The kept plan polished against the rest of the clip (polish_passes; flight_polish_passes where
+  // the reference is ever in flight, where more).
+  Polish(s, initial, workers, hooks, tc.seed, std::max(sc.polish_passes, reference_flies ? sc.flight_polish_passes : 0), best);
   return best;
 }
 

@@ -37,6 +37,13 @@ struct SamplingOutcome {
   // zero unless control.sampling.sigma_start_velocity or flight_sigma_start_velocity set a spread).
   std::array<double, 3> start_velocity_offset{};
   double start_velocity_sigma = 0;  // the spread those moves were drawn with (m/s; 0: none)
+  // control.sampling.polish_passes: the passes run, the windows whose knot they changed, and the
+  // kept search's world_error before them (world_error is after them).
+  int polish_passes = 0, polish_changes = 0, polish_extensions = 0;
+  double polish_error_before = 0;
+  std::vector<double> polish_errors;  // world_error after each pass
+  long polish_steps = 0;              // of rollout_steps, the polish's
+  bool polish_budget_spent = false;   // polish_budget stopped it before its passes were done
 };
 
 struct SearchHooks {

@@ -242,6 +242,13 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.flight_restarts = whole("flight_restarts", 1, 100);
   sc.sigma_start_velocity = in_range("sigma_start_velocity", 0, 5);
   sc.flight_sigma_start_velocity = in_range("flight_sigma_start_velocity", 0, 5);
+  sc.polish_passes = whole("polish_passes", 0, 1000);
+  sc.flight_polish_passes = whole("flight_polish_passes", 0, 1000);
+  sc.polish_samples = whole("polish_samples", 1, 100000);
+  sc.polish_spread = in_range("polish_spread", 0, 10);
+  sc.polish_horizon = in_range("polish_horizon", 0, 1e6);
+  sc.polish_extend = ReadBool(sn["polish_extend"], f, "control.sampling.polish_extend");
+  sc.polish_budget = in_range("polish_budget", 0, 1000);
   {
     const std::string pick = ReadString(sn["restart_pick"], f, "control.sampling.restart_pick");
     if (pick != "cost" && pick != "error") {
@@ -712,6 +719,14 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["restart_chosen"] = sampling->restart_chosen;
     r["start_velocity_sigma_m_s"] = sampling->start_velocity_sigma;
     r["start_velocity_offset_m_s"] = sampling->start_velocity_offset;
+    r["polish_passes"] = sampling->polish_passes;
+    r["polish_changes"] = sampling->polish_changes;
+    r["polish_error_before_m"] = sampling->polish_error_before;
+    r["polish_errors_m"] = sampling->polish_errors;
+    r["polish_extensions"] = sampling->polish_extensions;
+    r["polish_steps"] = sampling->polish_steps;
+    r["polish_budget_spent"] = sampling->polish_budget_spent;
+    r["search_world_error_m"] = sampling->world_error;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);
     r["search_s"] = search_s;

@@ -146,6 +146,16 @@ struct SamplingConfig {
   // Picks the kept search by its committed motion's world error (the mpjpe's measure; `restart_pick:
   // error`, the default since the thirty-first session) or by its cost_final (`cost`).
   bool restart_pick_error = true;
+  // The kept search's plan polished window by window against the rest of the clip: passes over
+  // the windows (flight_polish_passes where the reference is ever in flight, where more), each
+  // window's knot drawn again polish_samples times (the first: as it is) at polish_spread times the
+  // sigmas, the one with the lowest world error to the clip's end kept; over polish_horizon s
+  // (0: the rest of the clip) the samples are compared, and the best one to the end.
+  int polish_passes = 0, flight_polish_passes = 30, polish_samples = 48;
+  double polish_spread = 0.15, polish_horizon = 1;
+  // The polish's rollout steps at most this fraction of the search's (0: no limit).
+  double polish_budget = 0.5;
+  bool polish_extend = true;  // a kept move tried again two, three, four times as far along its line
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;
   bool base_id = false;  // base controller: inverse dynamics (id) instead of stable PD (spd)

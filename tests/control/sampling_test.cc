@@ -30,13 +30,14 @@ model::Clip ShortWalk(double seconds) {
 }
 
 // A small search (fast enough for a unit test) on the sampling tracker: one line of windows
-// (survivors 1) with the same samples when backed up and one search (flight_restarts 1), unless a
-// test says otherwise.
+// (survivors 1) with the same samples when backed up, one search (flight_restarts 1) and no
+// polish (flight_polish_passes 0), unless a test says otherwise.
 YAML::Node SmallSearch(uint64_t seed = 7) {
   YAML::Node config = DefaultConfig();
   for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=6", "control.sampling.iterations=2",
                               "control.sampling.elites=2", "control.sampling.lookahead=0.1", "control.sampling.survivors=1",
-                              "control.sampling.backtrack_samples=1", "control.sampling.flight_restarts=1"}) {
+                              "control.sampling.backtrack_samples=1", "control.sampling.flight_restarts=1",
+                              "control.sampling.flight_polish_passes=0"}) {
     SetConfigValue(config, s);
   }
   SetConfigValue(config, "seed=" + std::to_string(seed));
@@ -1190,6 +1191,59 @@ TEST(Sampling, RestartsCanBePickedByTheirWorldError) {
   EXPECT_THROW(Track(walk, bad), InputError);
 }
 
+TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
+  // polish_passes: the kept search's plan is drawn again window by window, each sample rolled out
+  // to the clip's end with the plan's later knots, and the one nearest the reference in the world
+  // kept (the plan as it is competes in every draw, so the error never grows). It starts from
+  // the search's own motion (polish_error_before_m is the search's world error, bit for bit), the
+  // replay is exact, and the BVH is the same with 1 and 2 threads.
+  const model::Clip walk = ShortWalk(0.8);
+  const YAML::Node plain = SmallSearch(3);
+  YAML::Node polished = YAML::Clone(plain);
+  SetConfigValue(polished, "control.sampling.polish_passes=2");
+  SetConfigValue(polished, "control.sampling.polish_samples=6");
+  const TrackResult a = Track(walk, plain, Threads(1));
+  const TrackResult b = Track(walk, polished, Threads(2));
+  const TrackResult c = Track(walk, polished, Threads(1));
+  EXPECT_EQ(a.report["polish_passes"].get<int>(), 0);
+  EXPECT_EQ(b.report["polish_passes"].get<int>(), 2);
+  EXPECT_EQ(b.report["polish_error_before_m"].get<double>(), a.report["search_world_error_m"].get<double>());
+  const double before = b.report["polish_error_before_m"].get<double>(), after = b.report["search_world_error_m"].get<double>();
+  EXPECT_GT(b.report["polish_changes"].get<int>(), 0);
+  EXPECT_LT(after, before);
+  EXPECT_LT(b.report["mpjpe_m"].get<double>(), a.report["mpjpe_m"].get<double>());
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  EXPECT_TRUE(b.report["success"].get<bool>());
+  EXPECT_EQ(b.report["assist_impulse_Ns"].get<double>(), 0.0);
+  EXPECT_EQ(Bvh(walk, b), Bvh(walk, c));
+  // Over a horizon the samples are compared there, and the best kept only if it is nearer to the
+  // clip's end too: the error still never grows.
+  YAML::Node horizon = YAML::Clone(polished);
+  SetConfigValue(horizon, "control.sampling.polish_horizon=0.2");
+  const TrackResult h = Track(walk, horizon, Threads(2));
+  EXPECT_EQ(h.report["polish_error_before_m"].get<double>(), before);
+  EXPECT_LE(h.report["search_world_error_m"].get<double>(), before);
+  EXPECT_TRUE(h.report["replay_exact"].get<bool>());
+  // polish_budget caps the polish's rollout steps at a fraction of the search's: it stops at a
+  // window's start once past it, with the plan as it stands (still no farther off, still exact).
+  EXPECT_FALSE(b.report["polish_budget_spent"].get<bool>());
+  const double search_steps = b.report["rollout_steps"].get<double>() - b.report["polish_steps"].get<double>();
+  YAML::Node capped = YAML::Clone(polished);
+  SetConfigValue(capped, "control.sampling.polish_budget=0.05");
+  const TrackResult g = Track(walk, capped, Threads(2));
+  EXPECT_TRUE(g.report["polish_budget_spent"].get<bool>());
+  EXPECT_LT(g.report["polish_steps"].get<double>(), b.report["polish_steps"].get<double>());
+  EXPECT_GT(g.report["polish_steps"].get<double>(), 0.05 * search_steps);
+  EXPECT_LE(g.report["search_world_error_m"].get<double>(), before);
+  EXPECT_TRUE(g.report["replay_exact"].get<bool>());
+  // flight_polish_passes applies only where the reference flies: not to a walk.
+  YAML::Node flight = YAML::Clone(plain);
+  SetConfigValue(flight, "control.sampling.flight_polish_passes=2");
+  const TrackResult f = Track(walk, flight, Threads(1));
+  EXPECT_EQ(f.report["polish_passes"].get<int>(), 0);
+  EXPECT_EQ(Bvh(walk, f), Bvh(walk, a));
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
@@ -1200,7 +1254,9 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.max_lost_backtracks=-1", "control.sampling.lost_backtracks_per_second=-1", "control.sampling.escalate_pose=-0.01",
                                 "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
                                 "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5", "control.sampling.sigma_start_velocity=-0.1",
-                                "control.sampling.flight_sigma_start_velocity=6",
+                                "control.sampling.flight_sigma_start_velocity=6", "control.sampling.polish_passes=-1",
+                                "control.sampling.polish_samples=0", "control.sampling.polish_spread=-0.5", "control.sampling.polish_horizon=-1",
+                                "control.sampling.polish_budget=-1",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
     YAML::Node config = SmallSearch();
     SetConfigValue(config, bad);
