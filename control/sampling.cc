@@ -64,6 +64,17 @@ class Normal {
   double spare_ = 0;
 };
 
+// Runs f(0) .. f(threads - 1), each on a thread of its own (on this one for a single thread).
+void RunOnThreads(int threads, const std::function<void(int)>& f) {
+  if (threads == 1) {
+    f(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
+  for (auto& th : pool) th.join();
+}
+
 // What one worker needs: its own mjData and controller (scratch buffers).
 struct Worker {
   sim::MjDataPtr data;
@@ -347,15 +358,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     Vector3d prev_com, prev_ref_com;
     bool have_prev = false;
   };
-  auto parallel = [&](const std::function<void(int)>& f) {
-    if (threads == 1) {
-      f(0);
-    } else {
-      std::vector<std::thread> pool;
-      for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
-      for (auto& th : pool) th.join();
-    }
-  };
+  auto parallel = [&](const std::function<void(int)>& f) { RunOnThreads(threads, f); };
   std::vector<Candidate> cand;
   std::vector<long> pruned_count(threads, 0);
   // The farthest a backtrack backs up (its third from one window): states kept that far back.
@@ -700,8 +703,9 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
   auto law = [&](long v) { return !out.plan.id.empty() && out.plan.id[v] != 0; };
   auto prev_of = [&](long v) -> const std::vector<double>& { return v > 0 ? knots[v - 1] : zeros; };
   // Rolls windows [w, end) from the state in wk.data, window w ramping to `first` (the rest to the
-  // plan's knots), adding the world error to *sum / *count; stops at a fall (returns true) or once
-  // *sum passes `above`.
+  // plan's knots), adding the world error to *sum / *count; stops at a fall or once *sum passes
+  // `above` (checked at each window's end).
+  enum Outcome { kDone, kFell, kStopped };
   auto roll = [&](Worker& wk, long w, long end, const std::vector<double>& first, double above, double* sum, long* count, long* steps) {
     wk.have_prev = false;
     for (long v = w; v < end; ++v) {
@@ -713,20 +717,12 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
       const long k0 = v * s.window_steps;
       s.Rollout(wk, k0, k0, std::min(k0 + s.window_steps, s.n_control), s.n_steps, v == w ? prev_of(v) : (v == w + 1 ? first : knots[v - 1]),
                 v == w ? first : knots[v], true, &fell, steps, scoring);
-      if (fell) return true;
-      if (*sum > above) return false;
+      if (fell) return kFell;
+      if (*sum > above) return kStopped;
     }
-    return false;
+    return kDone;
   };
-  auto parallel = [&](const std::function<void(int)>& f) {
-    if (threads == 1) {
-      f(0);
-    } else {
-      std::vector<std::thread> pool;
-      for (int t = 0; t < threads; ++t) pool.emplace_back(f, t);
-      for (auto& th : pool) th.join();
-    }
-  };
+  auto parallel = [&](const std::function<void(int)>& f) { RunOnThreads(threads, f); };
   SimState start;  // the first frame's state, with the kept search's move of its velocity
   {
     sim::MjDataPtr d0(mj_makeData(m));
@@ -735,13 +731,15 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
     start.Save(m, d0.get());
   }
   const long search_steps = out.rollout_steps;
-  // The plan's error over the whole clip (its sum and count at the scored steps).
+  // The plan's error over the whole clip (its sum and count at the scored steps), and whether it
+  // falls (its error then counts only to the fall: any sample that does not fall is better).
+  bool plan_falls = false;
   double total = 0;
   long total_count = 0;
   {
     start.Load(m, workers[0].data.get());
     long steps = 0;
-    roll(workers[0], 0, n_windows, knots[0], std::numeric_limits<double>::infinity(), &total, &total_count, &steps);
+    plan_falls = roll(workers[0], 0, n_windows, knots[0], std::numeric_limits<double>::infinity(), &total, &total_count, &steps) == kFell;
     out.rollout_steps += steps;
   }
   out.polish_error_before = total_count > 0 ? total / total_count : 0.0;
@@ -750,7 +748,7 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
     std::vector<double> c;
     double sum = 0;
     long count = 0;
-    bool fell = false;
+    Outcome outcome = kDone;
   };
   std::vector<Sample> cand(samples);
   // polish_budget: the polish's rollout steps at most this fraction of the search's (checked at
@@ -779,52 +777,57 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
       std::vector<long> steps(threads, 0);
       std::atomic<size_t> next{0};
       // Over the whole rest, a sample is stopped once its error passes the plan's (whose own is
-      // known: the plan is sample 0); over a horizon every sample runs to it.
-      const double above = whole ? total : std::numeric_limits<double>::infinity();
+      // known: the plan is sample 0); over a horizon, or where the plan falls, every sample runs on.
+      const double inf = std::numeric_limits<double>::infinity();
+      const double above = whole && !plan_falls ? total : inf;
+      // What the plan's error to the clip's end must drop below to be kept (anything that does
+      // not fall, where the plan falls).
+      auto keeps = [&](Outcome o, double sum) { return o == kDone && (plan_falls || sum < total); };
       parallel([&](int t) {
         for (size_t j = next++; j < cand.size(); j = next++) {
           Worker& wk = workers[t];
           state.Load(m, wk.data.get());
           cand[j].sum = sum0;
           cand[j].count = count0;
-          cand[j].fell = roll(wk, w, end, cand[j].c, j == 0 ? std::numeric_limits<double>::infinity() : above, &cand[j].sum, &cand[j].count, &steps[t]);
+          cand[j].outcome = roll(wk, w, end, cand[j].c, j == 0 ? inf : above, &cand[j].sum, &cand[j].count, &steps[t]);
         }
       });
       for (long n : steps) out.rollout_steps += n;
-      // The best sample that did not fall (ties: the lower index, so the plan stays on a tie).
+      // The best sample that ran its course without a fall (ties: the lower index, so the plan
+      // stays on a tie; a sample stopped had passed the plan's error).
       int best = 0;
       for (int j = 1; j < samples; ++j) {
-        if (!cand[j].fell && (cand[best].fell || cand[j].sum < cand[best].sum)) best = j;
+        if (cand[j].outcome == kDone && (cand[best].outcome == kFell || cand[j].sum < cand[best].sum)) best = j;
       }
-      if (best != 0 && !whole) {
-        // Compared over the horizon only: kept if its error to the clip's end is the lower.
+      // Rolls `c` from the window to the clip's end: if the plan keeps it, it is the plan's error.
+      auto better_to_end = [&](const std::vector<double>& c) {
         Worker& wk = workers[0];
         state.Load(m, wk.data.get());
         double sum = sum0;
         long count = count0, st = 0;
-        const bool fell = roll(wk, w, n_windows, cand[best].c, total, &sum, &count, &st);
+        const Outcome o = roll(wk, w, n_windows, c, plan_falls ? inf : total, &sum, &count, &st);
         out.rollout_steps += st;
-        if (fell || sum >= total) best = 0;
-        else total = sum, total_count = count;
+        if (!keeps(o, sum)) return false;
+        total = sum;
+        total_count = count;
+        plan_falls = false;
+        return true;
+      };
+      if (best != 0 && !whole) {
+        // Compared over the horizon only: kept if its error to the clip's end is the lower.
+        if (!better_to_end(cand[best].c)) best = 0;
       } else if (best != 0) {
         total = cand[best].sum;
         total_count = cand[best].count;
+        plan_falls = false;
       }
       // A kept move goes on along its line while that helps (twice, three times, four times as far
       // from the knot): each try one rollout to the clip's end.
       for (int e = 2; best != 0 && sc.polish_extend && e <= 4; ++e) {
         std::vector<double> trial = cand[0].c;
         for (int q = 0; q < dims; ++q) trial[q] = std::clamp(cand[0].c[q] + e * (cand[best].c[q] - cand[0].c[q]) / (e - 1), -3 * s.sigma[q], 3 * s.sigma[q]);
-        Worker& wk = workers[0];
-        state.Load(m, wk.data.get());
-        double sum = sum0;
-        long count = count0, st = 0;
-        const bool fell = roll(wk, w, n_windows, trial, total, &sum, &count, &st);
-        out.rollout_steps += st;
-        if (fell || sum >= total) break;
+        if (!better_to_end(trial)) break;
         cand[best].c = std::move(trial);
-        total = sum;
-        total_count = count;
         ++out.polish_extensions;
       }
       if (best != 0) {

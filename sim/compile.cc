@@ -418,7 +418,7 @@ void CompiledModel::QposToPosture(const double* qpos, const model::Posture& refe
     out->root_position = p;
     out->root_orientation = q;
   } else {
-    // Parent of the simulated root, from the reference (it is static).
+    // Parent of the simulated root, from the reference (still or moving: the frames above the body).
     const int nj = skeleton_.num_joints();
     if (static_cast<int>(out->joint_translations.size()) != nj) {
       out->joint_translations.resize(nj);
@@ -928,8 +928,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
   const double height_m = std::max(0.3, units.height * c.scale_);
   const double size_scale = height_m / 1.75;
 
-  // A static file root (constant, with one child whose translation channels move): simulate from
-  // that child (Bandai-style "joint_Root" ground frames).
+  // A file root that is a frame, not a body (one child, whose translation channels move): simulate
+  // from that child (Bandai-style "joint_Root" ground frames). The root may stand still (the
+  // Bandai walks: the hips carry the whole path) or carry the path itself (the Bandai runs, whose
+  // hips bounce and sway in it): either way the body starts at the child, and the frames above
+  // it are composed into its reference.
   c.sim_root_ = 0;
   if (has_frames) {
     while (true) {
@@ -948,7 +951,11 @@ CompiledModel Compile(const model::Skeleton& skeleton, const model::Units& units
         }
         if (!f.joint_translations.empty()) child_moves |= (f.joint_translations[cj] - f0.joint_translations[cj]).norm() > 1e-6;
       }
-      if (!root_static || !child_moves) break;
+      // A moving root is a frame only where its child is far from it (a quarter of the standing
+      // height or more: the Bandai runs' hips are 0.94 m above their ground frame), not a pelvis
+      // whose one child is a spine a few centimetres up.
+      const bool far_child = !f0.joint_translations.empty() && f0.joint_translations[cj].norm() > 0.25 * units.height;
+      if (!child_moves || !(root_static || far_child)) break;
       c.sim_root_ = skeleton.joints()[cj].child.value();
     }
   }

@@ -471,6 +471,93 @@ Frame Time: 0.1
   EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
 }
 
+TEST(Compile, AMovingGroundFrameRootIsNotSimulatedEither) {
+  // The Bandai runs: the ground frame carries the path (here 10 units a frame along z) and the
+  // hips, 90 units above it, bounce and sway in it. Until the forty-seventh session the frame was
+  // simulated as the body's root, a 5.9 kg capsule from the ground to the hips.
+  const std::string bvh = R"(HIERARCHY
+ROOT ground
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Hips
+  {
+    OFFSET 0 90 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    JOINT LeftUpLeg
+    {
+      OFFSET 10 0 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftLeg
+      {
+        OFFSET 0 -45 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 -45 0
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0
+0 0 10 0 0 5 1 93 0 0 0 10 0 0 0 0 20 0
+0 0 20 0 0 10 2 88 0 0 0 20 0 0 0 0 30 0
+)";
+  const model::Clip clip = ClipFromText(bvh, "moving_root.bvh");
+  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
+  EXPECT_EQ(c.sim_root(), 1);
+  EXPECT_EQ(c.segments()[0].body, -1);
+  for (const auto& f : clip.motion.frames) ExpectSameKinematics(c, f, 1e-9);
+  // Back to a posture: the frame above the body from the reference frame, the hips' own
+  // translation and rotation from the state.
+  std::vector<double> qpos(c.model()->nq);
+  c.PostureToQpos(clip.motion.frames[2], nullptr, qpos.data());
+  model::Posture back;
+  c.QposToPosture(qpos.data(), clip.motion.frames[2], &back);
+  EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
+  EXPECT_LT(model::AngleBetween(back.joint_rotations[0], clip.motion.frames[2].joint_rotations[0]), 1e-9);
+  // A moving pelvis whose one child (translated too) is 5 units up is the body's root itself.
+  const std::string pelvis = R"(HIERARCHY
+ROOT ground
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 5 0
+    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    JOINT LeftUpLeg
+    {
+      OFFSET 10 -5 0
+      CHANNELS 3 Zrotation Xrotation Yrotation
+      JOINT LeftLeg
+      {
+        OFFSET 0 -45 0
+        CHANNELS 3 Zrotation Xrotation Yrotation
+        End Site
+        {
+          OFFSET 0 -45 0
+        }
+      }
+    }
+  }
+}
+MOTION
+Frames: 3
+Frame Time: 0.1
+0 90 0 0 0 0 0 5 0 0 0 0 0 0 0 0 10 0
+0 90 10 0 0 5 1 6 0 0 0 10 0 0 0 0 20 0
+0 90 20 0 0 10 2 4 0 0 0 20 0 0 0 0 30 0
+)";
+  const model::Clip p = ClipFromText(pelvis, "moving_pelvis.bvh");
+  const CompiledModel cp = Compile(p.skeleton, p.units, DefaultCharacter(), DefaultPhysics(), &p.motion);
+  EXPECT_EQ(cp.sim_root(), 0);
+}
+
 TEST(Compile, JointsTheCaptureNeverRotatesAreRigidForFrameData) {
   // LHipJoint never rotates (a helper bone, as CMU's); LeftUpLeg rotates by 0.00001 degrees only
   // in the last frame (below file precision: still); LeftLeg moves.
