@@ -216,7 +216,7 @@ control:
     polish_spread: 0.15      # fraction of sigma
     polish_horizon: 1        # s: samples compared over their window and this long after it (the best one then
                              #   to the clip's end); 0: every sample to the clip's end
-    polish_budget: 0.5       # the polish's rollout steps at most this fraction of the search's (0: no limit)
+    polish_budget: 0.2       # the polish's rollout steps at most this fraction of the search's (0: no limit)
     polish_extend: true      # a kept move is tried again 2, 3, 4 times as far along its line, while that helps
     contact_stance: height   # the contact cost's reference stance feet, by control.balance.stance's rules
     sigma:                   # rad, spread of the target corrections per role; 0: not corrected

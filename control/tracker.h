@@ -154,7 +154,7 @@ struct SamplingConfig {
   int polish_passes = 0, flight_polish_passes = 30, polish_samples = 48;
   double polish_spread = 0.15, polish_horizon = 1;
   // The polish's rollout steps at most this fraction of the search's (0: no limit).
-  double polish_budget = 0.5;
+  double polish_budget = 0.2;
   bool polish_extend = true;  // a kept move tried again two, three, four times as far along its line
   // The contact cost's reference stance feet, by the rules of BalanceConfig::stance.
   BalanceConfig::Stance contact_stance = BalanceConfig::Stance::kHeight;

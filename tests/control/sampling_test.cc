@@ -1202,6 +1202,7 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   YAML::Node polished = YAML::Clone(plain);
   SetConfigValue(polished, "control.sampling.polish_passes=2");
   SetConfigValue(polished, "control.sampling.polish_samples=6");
+  SetConfigValue(polished, "control.sampling.polish_budget=0");  // no cap (the capped run is below)
   const TrackResult a = Track(walk, plain, Threads(1));
   const TrackResult b = Track(walk, polished, Threads(2));
   const TrackResult c = Track(walk, polished, Threads(1));
