@@ -358,7 +358,6 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     Vector3d prev_com, prev_ref_com;
     bool have_prev = false;
   };
-  auto parallel = [&](const std::function<void(int)>& f) { RunOnThreads(threads, f); };
   std::vector<Candidate> cand;
   std::vector<long> pruned_count(threads, 0);
   // The farthest a backtrack backs up (its third from one window): states kept that far back.
@@ -452,7 +451,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
       // window's end when screening), or on from the window's end.
       auto roll = [&](const std::vector<int>& list, bool from_start, const std::vector<double>& prune_above) {
         std::atomic<size_t> next_sample{0};
-        parallel([&](int t) {
+        RunOnThreads(threads, [&](int t) {
           for (size_t g = next_sample++; g < list.size(); g = next_sample++) {
             const int j = list[g];
             Worker& wk = workers[t];
@@ -608,7 +607,7 @@ SamplingOutcome SearchOnce(const Search& s, const RefStep& initial, std::vector<
     std::vector<Node> next(chosen.size());
     std::vector<long> commit_steps(threads, 0);
     std::atomic<size_t> next_commit{0};
-    parallel([&](int t) {
+    RunOnThreads(threads, [&](int t) {
       for (size_t i = next_commit++; i < chosen.size(); i = next_commit++) {
         const Candidate& c = pool[chosen[i]];
         Worker& wk = workers[t];
@@ -722,7 +721,6 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
     }
     return kDone;
   };
-  auto parallel = [&](const std::function<void(int)>& f) { RunOnThreads(threads, f); };
   SimState start;  // the first frame's state, with the kept search's move of its velocity
   {
     sim::MjDataPtr d0(mj_makeData(m));
@@ -783,7 +781,7 @@ void Polish(const Search& s, const RefStep& initial, std::vector<Worker>& worker
       // What the plan's error to the clip's end must drop below to be kept (anything that does
       // not fall, where the plan falls).
       auto keeps = [&](Outcome o, double sum) { return o == kDone && (plan_falls || sum < total); };
-      parallel([&](int t) {
+      RunOnThreads(threads, [&](int t) {
         for (size_t j = next++; j < cand.size(); j = next++) {
           Worker& wk = workers[t];
           state.Load(m, wk.data.get());

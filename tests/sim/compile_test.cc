@@ -425,40 +425,23 @@ TEST(Compile, RestPoseHeldByPdComesToRestUpright) {
   EXPECT_LT(speed, 0.2);
 }
 
+// A ground frame `ground` (6 channels) over one 6-channel child `child` at `child_offset` with a
+// two-segment leg at `leg_offset` below it, and these frames (18 values each, one per line).
+std::string GroundFrameBvh(const std::string& child, const std::string& child_offset, const std::string& leg_offset, const std::string& frames) {
+  return "HIERARCHY\nROOT ground\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+         "  JOINT " + child + "\n  {\n    OFFSET " + child_offset + "\n    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+         "    JOINT LeftUpLeg\n    {\n      OFFSET " + leg_offset + "\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
+         "      JOINT LeftLeg\n      {\n        OFFSET 0 -45 0\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
+         "        End Site\n        {\n          OFFSET 0 -45 0\n        }\n      }\n    }\n  }\n}\n"
+         "MOTION\nFrames: 3\nFrame Time: 0.1\n" + frames;
+}
+
 TEST(Compile, StaticFileRootIsNotSimulated) {
   // A ground frame that never moves, with a moving child carrying 6 channels (Bandai-style).
-  const std::string bvh = R"(HIERARCHY
-ROOT ground
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Hips
-  {
-    OFFSET 0 90 0
-    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-    JOINT LeftUpLeg
-    {
-      OFFSET 10 0 0
-      CHANNELS 3 Zrotation Xrotation Yrotation
-      JOINT LeftLeg
-      {
-        OFFSET 0 -45 0
-        CHANNELS 3 Zrotation Xrotation Yrotation
-        End Site
-        {
-          OFFSET 0 -45 0
-        }
-      }
-    }
-  }
-}
-MOTION
-Frames: 3
-Frame Time: 0.1
-0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0
-0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0
-0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0
-)";
+  const std::string bvh = GroundFrameBvh("Hips", "0 90 0", "10 0 0",
+                                          "0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0\n"
+                                          "0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0\n"
+                                          "0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0\n");
   const model::Clip clip = ClipFromText(bvh, "static_root.bvh");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
   EXPECT_EQ(c.sim_root(), 1);
@@ -475,38 +458,10 @@ TEST(Compile, AMovingGroundFrameRootIsNotSimulatedEither) {
   // The Bandai runs: the ground frame carries the path (here 10 units a frame along z) and the
   // hips, 90 units above it, bounce and sway in it. Until the forty-seventh session the frame was
   // simulated as the body's root, a 5.9 kg capsule from the ground to the hips.
-  const std::string bvh = R"(HIERARCHY
-ROOT ground
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Hips
-  {
-    OFFSET 0 90 0
-    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-    JOINT LeftUpLeg
-    {
-      OFFSET 10 0 0
-      CHANNELS 3 Zrotation Xrotation Yrotation
-      JOINT LeftLeg
-      {
-        OFFSET 0 -45 0
-        CHANNELS 3 Zrotation Xrotation Yrotation
-        End Site
-        {
-          OFFSET 0 -45 0
-        }
-      }
-    }
-  }
-}
-MOTION
-Frames: 3
-Frame Time: 0.1
-0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0
-0 0 10 0 0 5 1 93 0 0 0 10 0 0 0 0 20 0
-0 0 20 0 0 10 2 88 0 0 0 20 0 0 0 0 30 0
-)";
+  const std::string bvh = GroundFrameBvh("Hips", "0 90 0", "10 0 0",
+                                          "0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0\n"
+                                          "0 0 10 0 0 5 1 93 0 0 0 10 0 0 0 0 20 0\n"
+                                          "0 0 20 0 0 10 2 88 0 0 0 20 0 0 0 0 30 0\n");
   const model::Clip clip = ClipFromText(bvh, "moving_root.bvh");
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
   EXPECT_EQ(c.sim_root(), 1);
@@ -521,38 +476,10 @@ Frame Time: 0.1
   EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
   EXPECT_LT(model::AngleBetween(back.joint_rotations[0], clip.motion.frames[2].joint_rotations[0]), 1e-9);
   // A moving pelvis whose one child (translated too) is 5 units up is the body's root itself.
-  const std::string pelvis = R"(HIERARCHY
-ROOT ground
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Spine
-  {
-    OFFSET 0 5 0
-    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-    JOINT LeftUpLeg
-    {
-      OFFSET 10 -5 0
-      CHANNELS 3 Zrotation Xrotation Yrotation
-      JOINT LeftLeg
-      {
-        OFFSET 0 -45 0
-        CHANNELS 3 Zrotation Xrotation Yrotation
-        End Site
-        {
-          OFFSET 0 -45 0
-        }
-      }
-    }
-  }
-}
-MOTION
-Frames: 3
-Frame Time: 0.1
-0 90 0 0 0 0 0 5 0 0 0 0 0 0 0 0 10 0
-0 90 10 0 0 5 1 6 0 0 0 10 0 0 0 0 20 0
-0 90 20 0 0 10 2 4 0 0 0 20 0 0 0 0 30 0
-)";
+  const std::string pelvis = GroundFrameBvh("Spine", "0 5 0", "10 -5 0",
+                                             "0 90 0 0 0 0 0 5 0 0 0 0 0 0 0 0 10 0\n"
+                                             "0 90 10 0 0 5 1 6 0 0 0 10 0 0 0 0 20 0\n"
+                                             "0 90 20 0 0 10 2 4 0 0 0 20 0 0 0 0 30 0\n");
   const model::Clip p = ClipFromText(pelvis, "moving_pelvis.bvh");
   const CompiledModel cp = Compile(p.skeleton, p.units, DefaultCharacter(), DefaultPhysics(), &p.motion);
   EXPECT_EQ(cp.sim_root(), 0);
