@@ -30,7 +30,7 @@ std::pair<double, double> CentredInside(double t, double end, double h) {
 }  // namespace
 
 ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law,
-                                 const sim::Belt* belt)
+                                 const sim::Belt* belt, double start_fit)
     : clip_(clip),
       compiled_(compiled),
       m_(compiled.model()),
@@ -44,6 +44,7 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
       for_id_law_(for_id_law),
       belt_(belt && belt->found() ? belt : nullptr),
       ref_data_(mj_makeData(compiled.model())) {
+  start_fit_ = start_fit;
   step_.q.resize(m_->nq);
   step_.v.resize(m_->nv);
   step_.a.resize(m_->nv);
@@ -137,6 +138,7 @@ void ReferenceStream::Sample(double t, bool first) {
   clip_.Sample(t0_ + t, &posture_);
   compiled_.PostureToQpos(posture_, first ? nullptr : step_.q.data(), step_.q.data());
   ReferenceVelocity(t);
+  if (t == 0 && start_fit_ > 0) FitStartVelocity();
   if (for_id_law_) {
     // The difference stays inside [t0, end] (a skipped T-pose frame lies before t0): near the
     // ends it is taken around the nearest time that allows it.
@@ -151,6 +153,38 @@ void ReferenceStream::Sample(double t, bool first) {
     mj_differentiatePos(m_, va_[1].data(), hh, qc_.data(), qa_[1].data());
     for (int i = 0; i < m_->nv; ++i) step_.a_smooth[i] = (va_[1][i] - va_[0][i]) / hh;
   }
+}
+
+// The start's velocity from the frames over [t0, t0 + start_fit_]: each one's displacement from
+// the start (in the tangent space, as mj_differentiatePos gives it) fitted by least squares with
+// v tau + a tau^2 / 2 per DoF; v is the velocity. One frame's difference carries the capture's
+// jitter divided by the frame interval; the fit averages it out over the frames, and the
+// quadratic term keeps the start's acceleration from biasing it.
+void ReferenceStream::FitStartVelocity() {
+  const int nv = m_->nv;
+  const double h = fd_h_, end = clip_.duration() - t0_;
+  const int n = static_cast<int>(std::floor(std::min(start_fit_, end) / h + 1e-9));
+  if (n < 2) return;  // too few frames to fit two terms: the grid's slope stays
+  std::vector<double> q(m_->nq), prev = step_.q, d(nv);
+  double s2 = 0, s3 = 0, s4 = 0;
+  std::vector<double> sd1(nv, 0.0), sd2(nv, 0.0);
+  for (int i = 1; i <= n; ++i) {
+    const double tau = i * h;
+    clip_.Sample(t0_ + tau, &grid_posture_);
+    compiled_.PostureToQpos(grid_posture_, prev.data(), q.data());
+    mj_differentiatePos(m_, d.data(), 1.0, step_.q.data(), q.data());
+    s2 += tau * tau;
+    s3 += tau * tau * tau;
+    s4 += tau * tau * tau * tau;
+    for (int k = 0; k < nv; ++k) {
+      sd1[k] += tau * d[k];
+      sd2[k] += tau * tau * d[k];
+    }
+    prev = q;
+  }
+  // Normal equations of min sum (d - v tau - b tau^2)^2 (b = a / 2): [s2 s3; s3 s4] [v; b] = [sd1; sd2].
+  const double det = s2 * s4 - s3 * s3;
+  for (int k = 0; k < nv; ++k) step_.v[k] = (s4 * sd1[k] - s3 * sd2[k]) / det;
 }
 
 Vector3d ReferenceStream::ComAt(double t) {

@@ -880,7 +880,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
 
   // The reference, computed in the order Track computes it (so the values are the same bits):
   // step 0 twice (the initial state, then the first control step), then 1, 2, ...
-  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc), belt);
+  ReferenceStream stream(clip, compiled, t0, control_dt, NeedsIdReference(tc), belt, tc.start_velocity_fit);
   const RefStep initial = stream.Next(0);
   const long n_refs = s.n_control + s.lookahead_steps + 1;
   s.refs.reserve(n_refs);

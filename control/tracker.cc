@@ -116,6 +116,10 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.contact_aware = ReadBool(ctl["contact_aware"], f, "control.contact_aware");
   c.feedforward = ReadBool(ctl["feedforward"], f, "control.feedforward");
   c.feedforward_max_ratio = ReadDouble(ctl["feedforward_max_ratio"], f, "control.feedforward_max_ratio");
+  c.start_velocity_fit = ReadDouble(ctl["start_velocity_fit"], f, "control.start_velocity_fit");
+  if (!(c.start_velocity_fit >= 0 && c.start_velocity_fit <= 1)) {
+    throw InputError(f, LineOf(ctl["start_velocity_fit"]), fmt::format("expected control.start_velocity_fit in [0, 1] s, got {}", c.start_velocity_fit));
+  }
   if (c.feedforward_max_ratio < 0 || c.feedforward_max_ratio > 1) {
     throw InputError(f, LineOf(ctl["feedforward_max_ratio"]), fmt::format("expected control.feedforward_max_ratio in [0, 1], got {}", c.feedforward_max_ratio));
   }
@@ -390,7 +394,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
 
   // In a belt's frame that speeds up or slows down every body feels the frame's inertia.
   const sim::Belt* frame_belt = tc.physics.treadmill_inertia && belt.found() ? &belt : nullptr;
-  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsIdReference(tc), frame_belt);
+  internal::ReferenceStream reference(clip, compiled, t0, control_dt, internal::NeedsIdReference(tc), frame_belt, tc.start_velocity_fit);
   internal::Controller controller(compiled, tc);
   // The mixed sampling base also runs the id law, in the windows whose best sample used it.
   std::unique_ptr<internal::Controller> controller_id;

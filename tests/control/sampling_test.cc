@@ -847,6 +847,43 @@ TEST(Sampling, TheReferenceStreamMeasuresTheCentreOfMasssAcceleration) {
   }
 }
 
+TEST(Sampling, TheStartVelocityFitAveragesOutTheFirstFramesJitter) {
+  // The standing posture moved forward at 1.2 m/s and up with 3 m/s² (60 Hz frames), the second
+  // frame 4 mm off to the side (a marker's jitter). The first frame interval's slope (the
+  // default) carries that jitter divided by the frame time, 0.24 m/s; control.start_velocity_fit
+  // fits a quadratic through the frames of the next 0.1 s, and its slope at the start is the
+  // motion's own within the jitter's share of the fit. Without the jitter the fit is exact.
+  const TrackConfig tc = ReadTrackConfig(DefaultConfig());
+  const Eigen::Vector3d v0(1.2, 0, 0), a(0, 0, 3);
+  auto path = [&](double t) { return Eigen::Vector3d(v0 * t + 0.5 * a * t * t); };
+  for (const double jitter : {0.0, 0.004}) {
+    model::Clip clip = testing::MovedStand(1.0, path);
+    const sim::CompiledModel compiled = CompileForTrack(clip, tc);
+    clip.motion.frames[1].root_position += compiled.R_WF().transpose() * Eigen::Vector3d(0, jitter, 0) / compiled.scale();
+    auto start_velocity = [&](double fit) {
+      internal::ReferenceStream stream(clip, compiled, 0.0, 1.0 / 600, false, nullptr, fit);
+      const std::vector<double>& v = stream.Next(0).v;
+      return Eigen::Vector3d(v[0], v[1], v[2]);
+    };
+    const Eigen::Vector3d slope = start_velocity(0), fitted = start_velocity(0.1);
+    // The slope is the first interval's: v0 + a h / 2, plus the jitter over h.
+    EXPECT_NEAR((slope - (v0 + a / 120 + Eigen::Vector3d(0, jitter * 60, 0))).norm(), 0.0, 1e-9) << slope.transpose();
+    if (jitter == 0) {
+      EXPECT_NEAR((fitted - v0).norm(), 0.0, 1e-9) << fitted.transpose();
+    } else {
+      EXPECT_LT((fitted - v0).norm(), 0.35 * (slope - v0).norm()) << fitted.transpose() << " against " << slope.transpose();
+    }
+    // Only the start's velocity moves: the next control step's is the grid's in both.
+    internal::ReferenceStream plain(clip, compiled, 0.0, 1.0 / 600), fit(clip, compiled, 0.0, 1.0 / 600, false, nullptr, 0.1);
+    plain.Next(0);
+    fit.Next(0);
+    EXPECT_EQ(plain.Next(1).v, fit.Next(1).v);
+  }
+  YAML::Node bad = DefaultConfig();
+  SetConfigValue(bad, "control.start_velocity_fit=-0.1");
+  EXPECT_THROW(ReadTrackConfig(bad), InputError);
+}
+
 // Steps `d` (from the stream's first state) under `base` for `control_steps` control steps; at
 // each, `visit` sees the reference and the state base.Apply left (before mj_step2), for the
 // other controllers to be applied to copies of it.
