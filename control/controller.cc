@@ -43,8 +43,8 @@ ReferenceStream::ReferenceStream(const model::Clip& clip, const sim::CompiledMod
       fd_h_(clip.keyframes ? std::min(clip.motion.frame_time, 1.0 / 120.0) : clip.motion.frame_time),
       for_id_law_(for_id_law),
       belt_(belt && belt->found() ? belt : nullptr),
+      start_fit_(start_fit),
       ref_data_(mj_makeData(compiled.model())) {
-  start_fit_ = start_fit;
   step_.q.resize(m_->nq);
   step_.v.resize(m_->nv);
   step_.a.resize(m_->nv);

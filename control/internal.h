@@ -97,13 +97,13 @@ class ReferenceStream {
   void Sample(double t, bool first);
   void ReferenceVelocity(double t);
   void FitStartVelocity();
-  double start_fit_ = 0;
   const model::Clip& clip_;
   const sim::CompiledModel& compiled_;
   const mjModel* m_;
   double t0_, control_dt_, fd_h_;
   bool for_id_law_;
   const sim::Belt* belt_;
+  double start_fit_;  // s, control.start_velocity_fit
   std::vector<double> qa_[2], va_[2], qc_;
   long last_k_ = -1;
   RefStep step_;
