@@ -116,12 +116,12 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   c.contact_aware = ReadBool(ctl["contact_aware"], f, "control.contact_aware");
   c.feedforward = ReadBool(ctl["feedforward"], f, "control.feedforward");
   c.feedforward_max_ratio = ReadDouble(ctl["feedforward_max_ratio"], f, "control.feedforward_max_ratio");
+  if (c.feedforward_max_ratio < 0 || c.feedforward_max_ratio > 1) {
+    throw InputError(f, LineOf(ctl["feedforward_max_ratio"]), fmt::format("expected control.feedforward_max_ratio in [0, 1], got {}", c.feedforward_max_ratio));
+  }
   c.start_velocity_fit = ReadDouble(ctl["start_velocity_fit"], f, "control.start_velocity_fit");
   if (!(c.start_velocity_fit >= 0 && c.start_velocity_fit <= 1)) {
     throw InputError(f, LineOf(ctl["start_velocity_fit"]), fmt::format("expected control.start_velocity_fit in [0, 1] s, got {}", c.start_velocity_fit));
-  }
-  if (c.feedforward_max_ratio < 0 || c.feedforward_max_ratio > 1) {
-    throw InputError(f, LineOf(ctl["feedforward_max_ratio"]), fmt::format("expected control.feedforward_max_ratio in [0, 1], got {}", c.feedforward_max_ratio));
   }
   if (c.kp_scale < 0 || c.kd_scale < 0) throw InputError(f, 0, "expected non-negative control.kp_scale and control.kd_scale");
   for (const auto& kv : ctl["gains"]) {

@@ -436,13 +436,11 @@ std::string GroundFrameBvh(const std::string& child, const std::string& child_of
          "MOTION\nFrames: 3\nFrame Time: 0.1\n" + frames;
 }
 
-TEST(Compile, StaticFileRootIsNotSimulated) {
-  // A ground frame that never moves, with a moving child carrying 6 channels (Bandai-style).
-  const std::string bvh = GroundFrameBvh("Hips", "0 90 0", "10 0 0",
-                                          "0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0\n"
-                                          "0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0\n"
-                                          "0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0\n");
-  const model::Clip clip = ClipFromText(bvh, "static_root.bvh");
+// Compiles `clip` (a GroundFrameBvh) and expects its ground frame left out of the simulation
+// (the body rooted at its child, the frame no body) with the same kinematics in every frame, and
+// the child's translation in frame 2 back from its state, the frame above it taken from frame
+// `reference`. Returns that posture.
+model::Posture ExpectGroundFrameLeftOut(const model::Clip& clip, int reference) {
   const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
   EXPECT_EQ(c.sim_root(), 1);
   EXPECT_EQ(c.segments()[0].body, -1);
@@ -450,8 +448,18 @@ TEST(Compile, StaticFileRootIsNotSimulated) {
   std::vector<double> qpos(c.model()->nq);
   c.PostureToQpos(clip.motion.frames[2], nullptr, qpos.data());
   model::Posture back;
-  c.QposToPosture(qpos.data(), clip.motion.frames[0], &back);
+  c.QposToPosture(qpos.data(), clip.motion.frames[reference], &back);
   EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
+  return back;
+}
+
+TEST(Compile, StaticFileRootIsNotSimulated) {
+  // A ground frame that never moves, with a moving child carrying 6 channels (Bandai-style).
+  const std::string bvh = GroundFrameBvh("Hips", "0 90 0", "10 0 0",
+                                          "0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0\n"
+                                          "0 0 0 0 0 0 5 90 0 0 0 10 0 0 0 0 20 0\n"
+                                          "0 0 0 0 0 0 10 90 0 0 0 20 0 0 0 0 30 0\n");
+  ExpectGroundFrameLeftOut(ClipFromText(bvh, "static_root.bvh"), 0);
 }
 
 TEST(Compile, AMovingGroundFrameRootIsNotSimulatedEither) {
@@ -462,18 +470,10 @@ TEST(Compile, AMovingGroundFrameRootIsNotSimulatedEither) {
                                           "0 0 0 0 0 0 0 90 0 0 0 0 0 0 0 0 10 0\n"
                                           "0 0 10 0 0 5 1 93 0 0 0 10 0 0 0 0 20 0\n"
                                           "0 0 20 0 0 10 2 88 0 0 0 20 0 0 0 0 30 0\n");
-  const model::Clip clip = ClipFromText(bvh, "moving_root.bvh");
-  const CompiledModel c = Compile(clip.skeleton, clip.units, DefaultCharacter(), DefaultPhysics(), &clip.motion);
-  EXPECT_EQ(c.sim_root(), 1);
-  EXPECT_EQ(c.segments()[0].body, -1);
-  for (const auto& f : clip.motion.frames) ExpectSameKinematics(c, f, 1e-9);
   // Back to a posture: the frame above the body from the reference frame, the hips' own
   // translation and rotation from the state.
-  std::vector<double> qpos(c.model()->nq);
-  c.PostureToQpos(clip.motion.frames[2], nullptr, qpos.data());
-  model::Posture back;
-  c.QposToPosture(qpos.data(), clip.motion.frames[2], &back);
-  EXPECT_TRUE(NearVector(back.joint_translations[0], clip.motion.frames[2].joint_translations[0], 1e-9));
+  const model::Clip clip = ClipFromText(bvh, "moving_root.bvh");
+  const model::Posture back = ExpectGroundFrameLeftOut(clip, 2);
   EXPECT_LT(model::AngleBetween(back.joint_rotations[0], clip.motion.frames[2].joint_rotations[0]), 1e-9);
   // A moving pelvis whose one child (translated too) is 5 units up is the body's root itself.
   const std::string pelvis = GroundFrameBvh("Spine", "0 5 0", "10 -5 0",
