@@ -155,36 +155,37 @@ void ReferenceStream::Sample(double t, bool first) {
   }
 }
 
-// The start's velocity from the frames over [t0, t0 + start_fit_]: each one's displacement from
-// the start (in the tangent space, as mj_differentiatePos gives it) fitted by least squares with
-// v tau + a tau^2 / 2 per DoF; v is the velocity. One frame's difference carries the capture's
-// jitter divided by the frame interval; the fit averages it out over the frames, and the
-// quadratic term keeps the start's acceleration from biasing it.
+// The root's linear velocity at the start from the root positions over [t0, t0 + start_fit_]:
+// each frame's displacement from the start fitted by least squares with v tau + a tau^2 / 2 per
+// axis; v is the velocity. One frame's difference carries the capture's jitter divided by the
+// frame interval; the fit averages it out over the frames, and the quadratic term keeps the
+// start's acceleration from biasing it. Only the root's translation: it is the one velocity no
+// actuator corrects (a jittery start drifts the body sideways for the whole clip), while a
+// joint's is the PD's to follow within a few control steps, and fitting the joints' and the
+// root's rotation over 0.1 s costs the walks (their rotations' in-betweens are not quadratic).
 void ReferenceStream::FitStartVelocity() {
-  const int nv = m_->nv;
+  if (m_->njnt < 1 || m_->jnt_type[0] != mjJNT_FREE || m_->jnt_qposadr[0] != 0 || m_->jnt_dofadr[0] != 0) return;
   const double h = fd_h_, end = clip_.duration() - t0_;
   const int n = static_cast<int>(std::floor(std::min(start_fit_, end) / h + 1e-9));
   if (n < 2) return;  // too few frames to fit two terms: the grid's slope stays
-  std::vector<double> q(m_->nq), prev = step_.q, d(nv);
+  std::vector<double> q(m_->nq), prev = step_.q;
   double s2 = 0, s3 = 0, s4 = 0;
-  std::vector<double> sd1(nv, 0.0), sd2(nv, 0.0);
+  Vector3d sd1 = Vector3d::Zero(), sd2 = Vector3d::Zero();
   for (int i = 1; i <= n; ++i) {
     const double tau = i * h;
     clip_.Sample(t0_ + tau, &grid_posture_);
     compiled_.PostureToQpos(grid_posture_, prev.data(), q.data());
-    mj_differentiatePos(m_, d.data(), 1.0, step_.q.data(), q.data());
+    const Vector3d d(q[0] - step_.q[0], q[1] - step_.q[1], q[2] - step_.q[2]);
     s2 += tau * tau;
     s3 += tau * tau * tau;
     s4 += tau * tau * tau * tau;
-    for (int k = 0; k < nv; ++k) {
-      sd1[k] += tau * d[k];
-      sd2[k] += tau * tau * d[k];
-    }
+    sd1 += tau * d;
+    sd2 += tau * tau * d;
     prev = q;
   }
   // Normal equations of min sum (d - v tau - b tau^2)^2 (b = a / 2): [s2 s3; s3 s4] [v; b] = [sd1; sd2].
-  const double det = s2 * s4 - s3 * s3;
-  for (int k = 0; k < nv; ++k) step_.v[k] = (s4 * sd1[k] - s3 * sd2[k]) / det;
+  const Vector3d v = (s4 * sd1 - s3 * sd2) / (s2 * s4 - s3 * s3);
+  for (int k = 0; k < 3; ++k) step_.v[k] = v[k];
 }
 
 Vector3d ReferenceStream::ComAt(double t) {

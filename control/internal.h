@@ -86,8 +86,9 @@ class ReferenceStream {
  public:
   // `for_id_law`: also the smoothed accelerations and held flags the id law uses. `belt` (may be
   // null): the clip is tracked in its frame, whose acceleration each step carries (frame_accel).
-  // `start_fit` (s; control.start_velocity_fit): the velocity at t0 is the slope there of a
-  // least-squares quadratic through the frames up to start_fit after it (0: the grid's own).
+  // `start_fit` (s; control.start_velocity_fit): the root's linear velocity at t0 is the slope
+  // there of a least-squares quadratic through the root positions up to start_fit after it (0:
+  // the grid's own, as every other velocity).
   ReferenceStream(const model::Clip& clip, const sim::CompiledModel& compiled, double t0, double control_dt, bool for_id_law = false,
                   const sim::Belt* belt = nullptr, double start_fit = 0);
   // The reference at control step k; k must be the previous call's k or k + 1 (0 first).

@@ -179,8 +179,8 @@ struct TrackConfig {
   // Add mj_inverse torques of the reference, clamped to this fraction of strength.
   bool feedforward = false;
   double feedforward_max_ratio = 0.5;
-  // control.start_velocity_fit: s of frames after the start a quadratic is fitted to for the
-  // start's velocity (0: the first frame interval's slope).
+  // control.start_velocity_fit: s of root positions after the start a quadratic is fitted to
+  // for the root's linear velocity at the start (0: the first frame interval's slope).
   double start_velocity_fit = 0;
   std::array<Gains, sim::kNumRoles> gains{};
   AssistConfig assist;

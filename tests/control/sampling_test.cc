@@ -852,7 +852,8 @@ TEST(Sampling, TheStartVelocityFitAveragesOutTheFirstFramesJitter) {
   // frame 4 mm off to the side (a marker's jitter). The first frame interval's slope (the
   // default) carries that jitter divided by the frame time, 0.24 m/s; control.start_velocity_fit
   // fits a quadratic through the frames of the next 0.1 s, and its slope at the start is the
-  // motion's own within the jitter's share of the fit. Without the jitter the fit is exact.
+  // motion's own within the jitter's share of the fit. Without the jitter the fit is exact. The
+  // joints jittered on the same frame keep their slopes: the fit is the root translation's only.
   const TrackConfig tc = ReadTrackConfig(DefaultConfig());
   const Eigen::Vector3d v0(1.2, 0, 0), a(0, 0, 3);
   auto path = [&](double t) { return Eigen::Vector3d(v0 * t + 0.5 * a * t * t); };
@@ -860,12 +861,21 @@ TEST(Sampling, TheStartVelocityFitAveragesOutTheFirstFramesJitter) {
     model::Clip clip = testing::MovedStand(1.0, path);
     const sim::CompiledModel compiled = CompileForTrack(clip, tc);
     clip.motion.frames[1].root_position += compiled.R_WF().transpose() * Eigen::Vector3d(0, jitter, 0) / compiled.scale();
+    for (Eigen::Quaterniond& r : clip.motion.frames[1].joint_rotations) r = Eigen::Quaterniond(Eigen::AngleAxisd(10 * jitter, Eigen::Vector3d::UnitX())) * r;
+    std::vector<double> joints[2];
     auto start_velocity = [&](double fit) {
       internal::ReferenceStream stream(clip, compiled, 0.0, 1.0 / 600, false, nullptr, fit);
       const std::vector<double>& v = stream.Next(0).v;
+      joints[fit > 0].assign(v.begin() + 6, v.end());
       return Eigen::Vector3d(v[0], v[1], v[2]);
     };
     const Eigen::Vector3d slope = start_velocity(0), fitted = start_velocity(0.1);
+    EXPECT_EQ(joints[0], joints[1]);
+    if (jitter > 0) {
+      double most = 0;
+      for (const double w : joints[0]) most = std::max(most, std::abs(w));
+      EXPECT_GT(most, 1.0) << "the jittered joints' slope";
+    }
     // The slope is the first interval's: v0 + a h / 2, plus the jitter over h.
     EXPECT_NEAR((slope - (v0 + a / 120 + Eigen::Vector3d(0, jitter * 60, 0))).norm(), 0.0, 1e-9) << slope.transpose();
     if (jitter == 0) {
