@@ -217,6 +217,9 @@ control:
                              #   end is lowest kept; it never grows (see the README); 0: none
     flight_polish_passes: 30 # where the reference is in flight somewhere, this many instead, where more
     polish_samples: 48       # per window and pass (whole)
+    polish_searches: 1       # the best this many of the whole searches (restarts / flight_restarts) each
+                             #   polished, with the same budget, the lowest polished error kept (the report's
+                             #   polished_errors_m); 1: the kept search's alone (whole, 1-100)
     polish_spread: 0.15      # fraction of sigma
     polish_horizon: 1        # s: samples compared over their window and this long after it (the best one then
                              #   to the clip's end); 0: every sample to the clip's end

@@ -945,34 +945,54 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   // (Only a free root's velocity is moved: a fixed-base model has none to search.)
   const bool free_root = m->njnt > 0 && m->jnt_type[0] == mjJNT_FREE;
   s.start_sigma = free_root ? std::max(sc.sigma_start_velocity, starts_flying ? sc.flight_sigma_start_velocity : 0.0) : 0.0;
-  SamplingOutcome best = SearchOnce(s, initial, workers, hooks, tc.seed, 0, restarts);
-  long rollout_steps = best.rollout_steps, pruned = best.pruned_rollouts;
-  std::vector<double> costs{best.cost_final}, errors{best.world_error};
-  int chosen = 0;
-  // The measure a search is picked by: its cost, or its committed motion's world error.
-  auto score = [&](const SamplingOutcome& o) { return sc.restart_pick_error ? o.world_error : o.cost_final; };
-  for (int r = 1; r < restarts; ++r) {
+  std::vector<SamplingOutcome> runs;
+  runs.reserve(restarts);
+  long rollout_steps = 0, pruned = 0;
+  std::vector<double> costs, errors;
+  for (int r = 0; r < restarts; ++r) {
     // Each further search has its own streams: the seed mixed with the restart's index.
-    SamplingOutcome o = SearchOnce(s, initial, workers, hooks, Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r, restarts);
-    rollout_steps += o.rollout_steps;
-    pruned += o.pruned_rollouts;
-    costs.push_back(o.cost_final);
-    errors.push_back(o.world_error);
-    // The fewest windows committed with a fall, then the lowest error or cost (the first on a tie).
-    if (o.failed_windows < best.failed_windows || (o.failed_windows == best.failed_windows && score(o) < score(best))) {
-      best = std::move(o);
-      chosen = r;
-    }
+    runs.push_back(SearchOnce(s, initial, workers, hooks, r == 0 ? tc.seed : Mix(tc.seed ^ Mix(static_cast<uint64_t>(r))), r, restarts));
+    rollout_steps += runs.back().rollout_steps;
+    pruned += runs.back().pruned_rollouts;
+    costs.push_back(runs.back().cost_final);
+    errors.push_back(runs.back().world_error);
   }
-  best.rollout_steps = rollout_steps;
+  // The searches ranked: the fewest windows committed with a fall, then the lowest error or cost
+  // (the earlier on a tie).
+  auto score = [&](const SamplingOutcome& o) { return sc.restart_pick_error ? o.world_error : o.cost_final; };
+  std::vector<int> rank(restarts);
+  std::iota(rank.begin(), rank.end(), 0);
+  std::stable_sort(rank.begin(), rank.end(), [&](int a, int b) {
+    const SamplingOutcome &x = runs[a], &y = runs[b];
+    return x.failed_windows < y.failed_windows || (x.failed_windows == y.failed_windows && score(x) < score(y));
+  });
+  // The polish (polish_passes; flight_polish_passes where the reference is ever in flight, where
+  // more) of the polish_searches best searches, each against the rest of the clip with the same
+  // budget (a fraction of all the searches' steps); the lowest polished error is kept (among those
+  // with the fewest falling windows; the better ranked on a tie). One: the best search's alone.
+  const int passes = std::max(sc.polish_passes, reference_flies ? sc.flight_polish_passes : 0);
+  const int polished = passes > 0 ? std::min(restarts, sc.polish_searches) : 1;
+  int chosen = rank[0];
+  long polish_steps = 0;
+  std::vector<double> polished_errors;
+  for (int i = 0; i < polished; ++i) {
+    SamplingOutcome& o = runs[rank[i]];
+    o.rollout_steps = rollout_steps;
+    Polish(s, initial, workers, hooks, tc.seed, passes, o);
+    polish_steps += o.polish_steps;
+    if (passes > 0) polished_errors.push_back(o.world_error);
+    const SamplingOutcome& c = runs[chosen];
+    if (o.failed_windows < c.failed_windows || (o.failed_windows == c.failed_windows && o.world_error < c.world_error)) chosen = rank[i];
+  }
+  SamplingOutcome best = std::move(runs[chosen]);
+  best.rollout_steps = rollout_steps + polish_steps;
+  best.polish_steps = polish_steps;
   best.pruned_rollouts = pruned;
   best.restart_costs = std::move(costs);
   best.restart_errors = std::move(errors);
   best.restart_chosen = chosen;
+  best.polished_errors = std::move(polished_errors);
   best.start_velocity_sigma = s.start_sigma;
-  // The kept plan polished against the rest of the clip (polish_passes; flight_polish_passes where
-  // the reference is ever in flight, where more).
-  Polish(s, initial, workers, hooks, tc.seed, std::max(sc.polish_passes, reference_flies ? sc.flight_polish_passes : 0), best);
   return best;
 }
 

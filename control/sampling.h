@@ -44,6 +44,9 @@ struct SamplingOutcome {
   std::vector<double> polish_errors;  // world_error after each pass
   long polish_steps = 0;              // of rollout_steps, the polish's
   bool polish_budget_spent = false;   // polish_budget stopped it before its passes were done
+  // control.sampling.polish_searches: each polished search's world_error after its polish, the
+  // best ranked first (the kept one is restart_chosen; empty without a polish).
+  std::vector<double> polished_errors;
 };
 
 struct SearchHooks {

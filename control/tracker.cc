@@ -249,6 +249,7 @@ TrackConfig ReadTrackConfig(const YAML::Node& config, const std::string& source)
   sc.polish_passes = whole("polish_passes", 0, 1000);
   sc.flight_polish_passes = whole("flight_polish_passes", 0, 1000);
   sc.polish_samples = whole("polish_samples", 1, 100000);
+  sc.polish_searches = whole("polish_searches", 1, 100);
   sc.polish_spread = in_range("polish_spread", 0, 10);
   sc.polish_horizon = in_range("polish_horizon", 0, 1e6);
   sc.polish_extend = ReadBool(sn["polish_extend"], f, "control.sampling.polish_extend");
@@ -730,6 +731,7 @@ TrackResult Track(const model::Clip& input, const YAML::Node& config, const Trac
     r["polish_extensions"] = sampling->polish_extensions;
     r["polish_steps"] = sampling->polish_steps;
     r["polish_budget_spent"] = sampling->polish_budget_spent;
+    r["polished_errors_m"] = sampling->polished_errors;
     r["search_world_error_m"] = sampling->world_error;
     r["corrected_dofs"] = sampling->plan.dims;
     if (tc.sampling.base_mixed) r["id_windows"] = std::count(sampling->plan.id.begin(), sampling->plan.id.end(), 1);

@@ -152,6 +152,8 @@ struct SamplingConfig {
   // sigmas, the one with the lowest world error to the clip's end kept; over polish_horizon s
   // (0: the rest of the clip) the samples are compared, and the best one to the end.
   int polish_passes = 0, flight_polish_passes = 30, polish_samples = 48;
+  // The polish_searches best of the searches are each polished, the lowest polished error kept.
+  int polish_searches = 1;
   double polish_spread = 0.15, polish_horizon = 1;
   // The polish's rollout steps at most this fraction of the search's (0: no limit).
   double polish_budget = 0.2;

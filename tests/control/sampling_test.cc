@@ -1292,6 +1292,52 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   EXPECT_EQ(Bvh(walk, f), Bvh(walk, a));
 }
 
+TEST(Sampling, PolishingSeveralSearchesKeepsTheNearestPolished) {
+  // polish_searches: the best that many of the whole searches are each polished, with the same
+  // passes and budget, and the one nearest the reference after its polish kept. The best ranked
+  // search's polish is the one polish_searches 1 runs, bit for bit (the same searches, the same
+  // draws), so the kept error is never above that; the replay is exact and the BVH the same with
+  // 1 and 2 threads.
+  const model::Clip walk = ShortWalk(0.6);
+  YAML::Node one = SmallSearch(3);
+  for (const char* v : {"control.sampling.restarts=3", "control.sampling.polish_passes=2", "control.sampling.polish_samples=6",
+                        "control.sampling.polish_budget=0"}) {
+    SetConfigValue(one, v);
+  }
+  YAML::Node three = YAML::Clone(one);
+  SetConfigValue(three, "control.sampling.polish_searches=3");
+  const TrackResult a = Track(walk, one, Threads(1));
+  const TrackResult b = Track(walk, three, Threads(2));
+  const TrackResult c = Track(walk, three, Threads(1));
+  const std::vector<double> pa = a.report["polished_errors_m"].get<std::vector<double>>();
+  const std::vector<double> pb = b.report["polished_errors_m"].get<std::vector<double>>();
+  ASSERT_EQ(pa.size(), 1u);
+  ASSERT_EQ(pb.size(), 3u);
+  EXPECT_EQ(a.report["restart_errors_m"], b.report["restart_errors_m"]);
+  EXPECT_EQ(pb[0], pa[0]);
+  EXPECT_EQ(pa[0], a.report["search_world_error_m"].get<double>());
+  ASSERT_EQ(b.report["failed_windows"].get<int>(), 0);
+  EXPECT_EQ(b.report["search_world_error_m"].get<double>(), *std::min_element(pb.begin(), pb.end()));
+  EXPECT_LE(b.report["search_world_error_m"].get<double>(), a.report["search_world_error_m"].get<double>());
+  // Each polish starts from its own search's motion: they differ, and so do their errors.
+  EXPECT_NE(pb[0], pb[1]);
+  EXPECT_NE(pb[1], pb[2]);
+  // The searches cost the same; the three polishes about three times one.
+  EXPECT_EQ(a.report["rollout_steps"].get<long>() - a.report["polish_steps"].get<long>(),
+            b.report["rollout_steps"].get<long>() - b.report["polish_steps"].get<long>());
+  EXPECT_GT(b.report["polish_steps"].get<long>(), 2 * a.report["polish_steps"].get<long>());
+  EXPECT_TRUE(b.report["replay_exact"].get<bool>());
+  EXPECT_EQ(Bvh(walk, b), Bvh(walk, c));
+  // Without a polish there is nothing to compare: the best ranked search is kept, as with one.
+  YAML::Node unpolished = YAML::Clone(three);
+  SetConfigValue(unpolished, "control.sampling.polish_passes=0");
+  YAML::Node unpolished_one = YAML::Clone(one);
+  SetConfigValue(unpolished_one, "control.sampling.polish_passes=0");
+  const TrackResult u = Track(walk, unpolished, Threads(2));
+  EXPECT_EQ(Bvh(walk, u), Bvh(walk, Track(walk, unpolished_one, Threads(2))));
+  EXPECT_TRUE(u.report["polished_errors_m"].empty());
+}
+
 TEST(Sampling, BadSettingsAreErrors) {
   const model::Clip clip = ShortWalk(0.2);
   for (const std::string bad : {"control.assist.enabled=true", "control.sampling.elites=100", "control.sampling.samples=0",
@@ -1302,7 +1348,7 @@ TEST(Sampling, BadSettingsAreErrors) {
                                 "control.sampling.max_lost_backtracks=-1", "control.sampling.lost_backtracks_per_second=-1", "control.sampling.escalate_pose=-0.01",
                                 "control.sampling.escalate_samples=0", "control.sampling.escalate_samples=1.5",
                                 "control.sampling.restarts=0", "control.sampling.flight_restarts=1.5", "control.sampling.sigma_start_velocity=-0.1",
-                                "control.sampling.flight_sigma_start_velocity=6", "control.sampling.polish_passes=-1",
+                                "control.sampling.flight_sigma_start_velocity=6", "control.sampling.polish_passes=-1", "control.sampling.polish_searches=0",
                                 "control.sampling.polish_samples=0", "control.sampling.polish_spread=-0.5", "control.sampling.polish_horizon=-1",
                                 "control.sampling.polish_budget=-1",
                                 "control.sampling.contact_stance=hover", "control.sampling.weights.local=-1", "control.balance.stance=fast"}) {
