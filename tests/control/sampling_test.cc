@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <initializer_list>
 #include <functional>
 #include <sstream>
 
@@ -29,6 +30,18 @@ model::Clip ShortWalk(double seconds) {
   return clip;
 }
 
+// Sets each "key=value" of `values` in `config`.
+void SetAll(YAML::Node& config, std::initializer_list<const char*> values) {
+  for (const char* v : values) SetConfigValue(config, v);
+}
+
+// A copy of `base` with "key=value" `set` in it.
+YAML::Node With(const YAML::Node& base, const std::string& set) {
+  YAML::Node config = YAML::Clone(base);
+  SetConfigValue(config, set);
+  return config;
+}
+
 // A small search (fast enough for a unit test) on the sampling tracker: one line of windows
 // (survivors 1) with the same samples when backed up, one search (flight_restarts 1) and no
 // polish (flight_polish_passes 0), unless a test says otherwise.
@@ -47,20 +60,16 @@ YAML::Node SmallSearch(uint64_t seed = 7) {
 // SmallSearch with lost poses backed up past `lost_pose` (m) on a budget of 3, falls on one of 2.
 YAML::Node LostPoseSearch(const std::string& lost_pose) {
   YAML::Node config = SmallSearch();
-  for (const char* s : {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
-                        "control.sampling.lost_backtracks_per_second=0"}) {
-    SetConfigValue(config, s);
-  }
+  SetAll(config, {"control.sampling.max_backtracks=2", "control.sampling.max_lost_backtracks=3", "control.sampling.backtracks_per_second=0",
+                  "control.sampling.lost_backtracks_per_second=0"});
   SetConfigValue(config, "control.sampling.lost_pose=" + lost_pose);
   return config;
 }
 
 // No backtracks, for falls or lost poses: each window is searched once.
 void NoBacktracks(YAML::Node& config) {
-  for (const char* v : {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
-                        "control.sampling.lost_backtracks_per_second=0"}) {
-    SetConfigValue(config, v);
-  }
+  SetAll(config, {"control.sampling.max_backtracks=0", "control.sampling.backtracks_per_second=0", "control.sampling.max_lost_backtracks=0",
+                  "control.sampling.lost_backtracks_per_second=0"});
 }
 
 TrackHooks Threads(int n) {
@@ -185,8 +194,7 @@ TEST(Sampling, PruningChangesNoBitAndRollsOutLess) {
   for (const std::string s : {"control.tracker=sampling", "control.sampling.samples=12", "control.sampling.elites=4", "control.sampling.lookahead=0.2"}) {
     SetConfigValue(config, s);
   }
-  YAML::Node whole = YAML::Clone(config);
-  SetConfigValue(whole, "control.sampling.prune=false");
+  YAML::Node whole = With(config, "control.sampling.prune=false");
   const TrackResult pruned = Track(clip, config, Threads(2));
   const TrackResult pruned_one = Track(clip, config, Threads(1));
   const TrackResult full = Track(clip, whole, Threads(2));
@@ -204,8 +212,7 @@ TEST(Sampling, ScreeningIsDeterministicAndRollsOutLess) {
   const model::Clip clip = ShortWalk(0.4);
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "control.sampling.lookahead=0.2");
-  YAML::Node screened = YAML::Clone(config);
-  SetConfigValue(screened, "control.sampling.screen=0.5");
+  YAML::Node screened = With(config, "control.sampling.screen=0.5");
   const TrackHooks one = Threads(1), two = Threads(2);
   const TrackResult full = Track(clip, config, one);
   const TrackResult a = Track(clip, screened, one);
@@ -291,8 +298,7 @@ TEST(Sampling, BackedUpWindowsSearchWithMoreSamples) {
   const model::Clip clip = ShortWalk(0.3);
   YAML::Node config = SmallSearch();
   SetConfigValue(config, "fall.root_drift=0.001");
-  YAML::Node more = YAML::Clone(config);
-  SetConfigValue(more, "control.sampling.backtrack_samples=2");
+  YAML::Node more = With(config, "control.sampling.backtrack_samples=2");
   const TrackResult a = Track(clip, config, Threads(1));
   const TrackResult b = Track(clip, more, Threads(1));
   const TrackResult c = Track(clip, more, Threads(2));
@@ -454,8 +460,7 @@ TEST(Sampling, AnUnseenWalkDriftingOffIsBackedUpAtFiveCentimetres) {
   SetConfigValue(config, "control.tracker=sampling");
   SetConfigValue(config, "seed=1");
   SetConfigValue(config, "control.support.cop=off");
-  YAML::Node before = YAML::Clone(config);
-  SetConfigValue(before, "control.sampling.lost_pose=0.07");
+  YAML::Node before = With(config, "control.sampling.lost_pose=0.07");
   const TrackResult r = Track(clip, config, Threads(2));
   const TrackResult b = Track(clip, before, Threads(2));
   EXPECT_TRUE(r.report["success"].get<bool>()) << r.report.dump(2);
@@ -483,8 +488,7 @@ BudgetRuns SpendTheBudget(const std::string& trigger, const std::string& kind) {
                               "control.sampling." + kind + "_per_second=0"}) {
     SetConfigValue(config, s);
   }
-  YAML::Node longer = YAML::Clone(config);
-  SetConfigValue(longer, "control.sampling." + kind + "_per_second=5");
+  YAML::Node longer = With(config, "control.sampling." + kind + "_per_second=5");
   BudgetRuns r{Track(clip, config, Threads(1)), Track(clip, longer, Threads(1))};
   r.length = r.per_second.report["simulated_s"].get<double>();
   return r;
@@ -768,8 +772,7 @@ TEST(Sampling, AWindowWhoseReferenceIsInFlightSearchesWithMoreSamples) {
   YAML::Node off = SmallSearch();
   NoBacktracks(off);
   SetConfigValue(off, "control.sampling.escalate_flight=false");
-  YAML::Node on = YAML::Clone(off);
-  SetConfigValue(on, "control.sampling.escalate_flight=true");
+  YAML::Node on = With(off, "control.sampling.escalate_flight=true");
   const TrackResult a = Track(jump, off, Threads(1));
   const TrackResult b = Track(jump, on, Threads(1));
   const TrackResult c = Track(jump, on, Threads(2));
@@ -1121,12 +1124,9 @@ TEST(Sampling, TheSearchedStartVelocityFindsTheTakeOffTheFramesMiss) {
   const model::Clip thrown = ThrownStandAt10Hz();
   YAML::Node one = SmallSearch();
   NoBacktracks(one);
-  for (const char* v : {"control.sampling.samples=24", "control.sampling.elites=6", "control.sampling.lookahead=0.3",
-                        "control.sampling.flight_sigma_start_velocity=0"}) {
-    SetConfigValue(one, v);
-  }
-  YAML::Node many = YAML::Clone(one);
-  SetConfigValue(many, "control.sampling.sigma_start_velocity=0.5");
+  SetAll(one, {"control.sampling.samples=24", "control.sampling.elites=6", "control.sampling.lookahead=0.3",
+               "control.sampling.flight_sigma_start_velocity=0"});
+  YAML::Node many = With(one, "control.sampling.sigma_start_velocity=0.5");
   const TrackResult a = Track(thrown, one, Threads(1));
   const TrackResult b = Track(thrown, many, Threads(1));
   const TrackResult c = Track(thrown, many, Threads(2));
@@ -1151,8 +1151,7 @@ TEST(Sampling, TheSearchedStartVelocityFindsTheTakeOffTheFramesMiss) {
   EXPECT_NE(Bvh(thrown, a), Bvh(thrown, b));
   // flight_sigma_start_velocity: the same spread where the reference is in flight within the
   // first window or its look-ahead, as the thrown stand is; the walk never is, and keeps its bits.
-  YAML::Node flight = YAML::Clone(one);
-  SetConfigValue(flight, "control.sampling.flight_sigma_start_velocity=0.5");
+  YAML::Node flight = With(one, "control.sampling.flight_sigma_start_velocity=0.5");
   const TrackResult d = Track(thrown, flight, Threads(2));
   EXPECT_EQ(d.report["start_velocity_sigma_m_s"].get<double>(), 0.5);
   EXPECT_EQ(Bvh(thrown, d), Bvh(thrown, b));
@@ -1216,8 +1215,7 @@ TEST(Sampling, RestartsCanBePickedByTheirWorldError) {
   YAML::Node by_error = SmallSearch(1);
   SetConfigValue(by_error, "control.support.cop=off");
   SetConfigValue(by_error, "control.sampling.restarts=4");
-  YAML::Node by_cost = YAML::Clone(by_error);
-  SetConfigValue(by_cost, "control.sampling.restart_pick=cost");
+  YAML::Node by_cost = With(by_error, "control.sampling.restart_pick=cost");
   const TrackResult a = Track(walk, by_cost, Threads(1));
   const TrackResult b = Track(walk, by_error, Threads(2));
   const std::vector<double> errors = b.report["restart_errors_m"].get<std::vector<double>>();
@@ -1233,8 +1231,7 @@ TEST(Sampling, RestartsCanBePickedByTheirWorldError) {
   EXPECT_NEAR(b.report["mpjpe_m"].get<double>(), errors[chosen], 0.25 * errors[chosen]);
   EXPECT_LT(b.report["mpjpe_m"].get<double>(), a.report["mpjpe_m"].get<double>());
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
-  YAML::Node bad = YAML::Clone(by_cost);
-  SetConfigValue(bad, "control.sampling.restart_pick=mpjpe");
+  YAML::Node bad = With(by_cost, "control.sampling.restart_pick=mpjpe");
   EXPECT_THROW(Track(walk, bad), InputError);
 }
 
@@ -1246,8 +1243,7 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   // replay is exact, and the BVH is the same with 1 and 2 threads.
   const model::Clip walk = ShortWalk(0.8);
   const YAML::Node plain = SmallSearch(3);
-  YAML::Node polished = YAML::Clone(plain);
-  SetConfigValue(polished, "control.sampling.polish_passes=2");
+  YAML::Node polished = With(plain, "control.sampling.polish_passes=2");
   SetConfigValue(polished, "control.sampling.polish_samples=6");
   SetConfigValue(polished, "control.sampling.polish_budget=0");  // no cap (the capped run is below)
   const TrackResult a = Track(walk, plain, Threads(1));
@@ -1266,8 +1262,7 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   EXPECT_EQ(Bvh(walk, b), Bvh(walk, c));
   // Over a horizon the samples are compared there, and the best kept only if it is nearer to the
   // clip's end too: the error still never grows.
-  YAML::Node horizon = YAML::Clone(polished);
-  SetConfigValue(horizon, "control.sampling.polish_horizon=0.2");
+  YAML::Node horizon = With(polished, "control.sampling.polish_horizon=0.2");
   const TrackResult h = Track(walk, horizon, Threads(2));
   EXPECT_EQ(h.report["polish_error_before_m"].get<double>(), before);
   EXPECT_LE(h.report["search_world_error_m"].get<double>(), before);
@@ -1276,8 +1271,7 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   // window's start once past it, with the plan as it stands (still no farther off, still exact).
   EXPECT_FALSE(b.report["polish_budget_spent"].get<bool>());
   const double search_steps = b.report["rollout_steps"].get<double>() - b.report["polish_steps"].get<double>();
-  YAML::Node capped = YAML::Clone(polished);
-  SetConfigValue(capped, "control.sampling.polish_budget=0.05");
+  YAML::Node capped = With(polished, "control.sampling.polish_budget=0.05");
   const TrackResult g = Track(walk, capped, Threads(2));
   EXPECT_TRUE(g.report["polish_budget_spent"].get<bool>());
   EXPECT_LT(g.report["polish_steps"].get<double>(), b.report["polish_steps"].get<double>());
@@ -1285,8 +1279,7 @@ TEST(Sampling, PolishingNeverMovesTheMotionFartherFromTheReference) {
   EXPECT_LE(g.report["search_world_error_m"].get<double>(), before);
   EXPECT_TRUE(g.report["replay_exact"].get<bool>());
   // flight_polish_passes applies only where the reference flies: not to a walk.
-  YAML::Node flight = YAML::Clone(plain);
-  SetConfigValue(flight, "control.sampling.flight_polish_passes=2");
+  YAML::Node flight = With(plain, "control.sampling.flight_polish_passes=2");
   const TrackResult f = Track(walk, flight, Threads(1));
   EXPECT_EQ(f.report["polish_passes"].get<int>(), 0);
   EXPECT_EQ(Bvh(walk, f), Bvh(walk, a));
@@ -1300,12 +1293,9 @@ TEST(Sampling, PolishingSeveralSearchesKeepsTheNearestPolished) {
   // 1 and 2 threads.
   const model::Clip walk = ShortWalk(0.6);
   YAML::Node one = SmallSearch(3);
-  for (const char* v : {"control.sampling.restarts=3", "control.sampling.polish_passes=2", "control.sampling.polish_samples=6",
-                        "control.sampling.polish_budget=0"}) {
-    SetConfigValue(one, v);
-  }
-  YAML::Node three = YAML::Clone(one);
-  SetConfigValue(three, "control.sampling.polish_searches=3");
+  SetAll(one, {"control.sampling.restarts=3", "control.sampling.polish_passes=2", "control.sampling.polish_samples=6",
+               "control.sampling.polish_budget=0"});
+  YAML::Node three = With(one, "control.sampling.polish_searches=3");
   const TrackResult a = Track(walk, one, Threads(1));
   const TrackResult b = Track(walk, three, Threads(2));
   const TrackResult c = Track(walk, three, Threads(1));
@@ -1329,10 +1319,8 @@ TEST(Sampling, PolishingSeveralSearchesKeepsTheNearestPolished) {
   EXPECT_TRUE(b.report["replay_exact"].get<bool>());
   EXPECT_EQ(Bvh(walk, b), Bvh(walk, c));
   // Without a polish there is nothing to compare: the best ranked search is kept, as with one.
-  YAML::Node unpolished = YAML::Clone(three);
-  SetConfigValue(unpolished, "control.sampling.polish_passes=0");
-  YAML::Node unpolished_one = YAML::Clone(one);
-  SetConfigValue(unpolished_one, "control.sampling.polish_passes=0");
+  YAML::Node unpolished = With(three, "control.sampling.polish_passes=0");
+  YAML::Node unpolished_one = With(one, "control.sampling.polish_passes=0");
   const TrackResult u = Track(walk, unpolished, Threads(2));
   EXPECT_EQ(Bvh(walk, u), Bvh(walk, Track(walk, unpolished_one, Threads(2))));
   EXPECT_TRUE(u.report["polished_errors_m"].empty());
