@@ -49,10 +49,11 @@ control:
   contact_aware: true        # stable PD predicts with the current ground contacts holding
   feedforward: false         # add inverse-dynamics torques of the reference (mj_inverse)
   feedforward_max_ratio: 0.5 # feedforward cap per DoF, fraction of its strength
-  start_velocity_fit: 0      # s; > 0: the start's velocity (root and joints) is the slope at the first frame
-                             #   of a least-squares quadratic through the frames this long after it (mocap
-                             #   jitter of 4 mm at 120 Hz is 0.5 m/s in one frame's difference); 0: the
-                             #   first frame interval's slope
+  start_velocity_fit: 0      # s; > 0: the root's linear velocity at the start is the slope at the first frame
+                             #   of a least-squares quadratic through the root positions this long after it
+                             #   (mocap jitter of 4 mm at 120 Hz is 0.5 m/s in one frame's difference; the
+                             #   joints and the root's rotation keep their slope); 0: the first frame
+                             #   interval's slope
   gains:                     # per role, at 45 kg (DeepMimic); scaled by character.mass / 45
     pelvis:    {kp: 1000, kd: 100}
     spine:     {kp: 1000, kd: 100}
