@@ -959,13 +959,15 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
   }
   // The searches ranked: the fewest windows committed with a fall, then the lowest error or cost
   // (the earlier on a tie).
+  // (`measure`: what decides between equally many falling windows.)
+  auto better = [](const SamplingOutcome& x, const SamplingOutcome& y, auto measure) {
+    return x.failed_windows < y.failed_windows || (x.failed_windows == y.failed_windows && measure(x) < measure(y));
+  };
   auto score = [&](const SamplingOutcome& o) { return sc.restart_pick_error ? o.world_error : o.cost_final; };
+  auto world_error = [](const SamplingOutcome& o) { return o.world_error; };
   std::vector<int> rank(restarts);
   std::iota(rank.begin(), rank.end(), 0);
-  std::stable_sort(rank.begin(), rank.end(), [&](int a, int b) {
-    const SamplingOutcome &x = runs[a], &y = runs[b];
-    return x.failed_windows < y.failed_windows || (x.failed_windows == y.failed_windows && score(x) < score(y));
-  });
+  std::stable_sort(rank.begin(), rank.end(), [&](int a, int b) { return better(runs[a], runs[b], score); });
   // The polish (polish_passes; flight_polish_passes where the reference is ever in flight, where
   // more) of the polish_searches best searches, each against the rest of the clip with the same
   // budget (a fraction of all the searches' steps); the lowest polished error is kept (among those
@@ -981,8 +983,7 @@ SamplingOutcome SearchCorrections(const model::Clip& clip, const sim::CompiledMo
     Polish(s, initial, workers, hooks, tc.seed, passes, o);
     polish_steps += o.polish_steps;
     if (passes > 0) polished_errors.push_back(o.world_error);
-    const SamplingOutcome& c = runs[chosen];
-    if (o.failed_windows < c.failed_windows || (o.failed_windows == c.failed_windows && o.world_error < c.world_error)) chosen = rank[i];
+    if (better(o, runs[chosen], world_error)) chosen = rank[i];
   }
   SamplingOutcome best = std::move(runs[chosen]);
   best.rollout_steps = rollout_steps + polish_steps;
